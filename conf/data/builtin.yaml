@@ -1,0 +1,5 @@
+# A built-in procedural scene, as written by pvlff-generate (scene name = <scene.name>-s<seed>).
+scene: room-s0
+reader:
+  _target_: data_modules.readers.builtin.read_scene
+  path: ${paths.scenes_dir}/${data.scene}

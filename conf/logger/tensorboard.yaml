@@ -1,0 +1,7 @@
+# needs the `tensorboard` extra
+tensorboard:
+  _target_: lightning.pytorch.loggers.TensorBoardLogger
+  save_dir: ${hydra:runtime.output_dir}
+  name: tensorboard
+  version: ""
+  default_hp_metric: false

@@ -1,0 +1,9 @@
+_target_: lightning.Trainer
+default_root_dir: ${hydra:runtime.output_dir}
+accelerator: auto
+devices: 1
+max_steps: 20000
+precision: 32-true
+log_every_n_steps: 50
+enable_progress_bar: true
+deterministic: false

@@ -1,0 +1,72 @@
+"""The one camera convention of pvlff, and rays and projections in it.
+
+OpenCV axes (x right, y down, z forward), camera-to-world poses [4, 4], metres, and continuous
+pixel coordinates in which the centre of pixel (row v, column u) is at (u + 0.5, v + 0.5).
+With that convention a principal point at (W / 2, H / 2) is the image centre. Depth is planar
+z-depth (distance along the optical axis), 0 where invalid.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def intrinsics_from_fov(width: int, height: int, hfov_deg: float) -> np.ndarray:
+    """[3, 3] pinhole intrinsics with square pixels and the principal point at the image centre."""
+    fx = (width / 2.0) / np.tan(np.deg2rad(hfov_deg) / 2.0)
+    return np.array([[fx, 0.0, width / 2.0], [0.0, fx, height / 2.0], [0.0, 0.0, 1.0]])
+
+
+def pixel_grid(height: int, width: int) -> np.ndarray:
+    """[H, W, 2] continuous (u, v) coordinates of pixel centres."""
+    v, u = np.meshgrid(np.arange(height) + 0.5, np.arange(width) + 0.5, indexing="ij")
+    return np.stack([u, v], axis=-1)
+
+
+def camera_directions(K: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """[..., 3] camera-frame directions with z = 1 for pixel coordinates uv [..., 2]."""
+    x = (uv[..., 0] - K[0, 2]) / K[0, 0]
+    y = (uv[..., 1] - K[1, 2]) / K[1, 1]
+    return np.stack([x, y, np.ones_like(x)], axis=-1)
+
+
+def pixel_rays(K: np.ndarray, c2w: np.ndarray, height: int, width: int) -> tuple[np.ndarray, np.ndarray]:
+    """World rays through every pixel centre.
+
+    Returns origins [H, W, 3] and directions [H, W, 3] scaled so that a point at planar depth d
+    along the ray is origin + d * direction (directions are not unit length).
+    """
+    dirs_cam = camera_directions(K, pixel_grid(height, width))
+    dirs = dirs_cam @ c2w[:3, :3].T
+    origins = np.broadcast_to(c2w[:3, 3], dirs.shape).copy()
+    return origins, dirs
+
+
+def backproject(depth: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> np.ndarray:
+    """[H, W, 3] world points of a planar depth map [H, W]."""
+    origins, dirs = pixel_rays(K, c2w, *depth.shape)
+    return origins + depth[..., None] * dirs
+
+
+def project(points: np.ndarray, K: np.ndarray, c2w: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Project world points [..., 3]: returns pixel coordinates uv [..., 2] and planar depth [...]."""
+    w2c = np.linalg.inv(c2w)
+    cam = points @ w2c[:3, :3].T + w2c[:3, 3]
+    z = cam[..., 2]
+    uv = np.stack([K[0, 0] * cam[..., 0] / z + K[0, 2], K[1, 1] * cam[..., 1] / z + K[1, 2]], axis=-1)
+    return uv, z
+
+
+def look_at(eye: np.ndarray, target: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """[4, 4] camera-to-world pose at `eye` looking at `target`, image-up closest to `up`."""
+    forward = target - eye
+    forward = forward / np.linalg.norm(forward)
+    right = np.cross(forward, up)
+    norm = np.linalg.norm(right)
+    if norm < 1e-8:
+        raise ValueError(f"look_at: view direction {forward} is parallel to up {up}")
+    right /= norm
+    down = np.cross(forward, right)
+    pose = np.eye(4)
+    pose[:3, 0], pose[:3, 1], pose[:3, 2], pose[:3, 3] = right, down, forward, eye
+    return pose

@@ -1,0 +1,1 @@
+"""Built-in procedural indoor scenes: rooms of box-part furniture, ray cast analytically."""

@@ -1,0 +1,57 @@
+"""Generate a built-in scene: lay out a room, fly a camera through it, render every view."""
+
+from __future__ import annotations
+
+import numpy as np
+from tqdm import tqdm
+
+from data_modules.camera import intrinsics_from_fov
+from data_modules.classes import ClassSet
+from data_modules.point_fusion import fuse_labelled_frames
+from data_modules.procedural.layout import build_room
+from data_modules.procedural.renderer import render_view
+from data_modules.procedural.trajectory import sample_trajectory
+from data_modules.scene import Scene
+
+
+def test_split(num_views: int, test_every: int) -> dict[str, np.ndarray]:
+    """Every `test_every`-th view (0, k, 2k, ...) is held out for testing."""
+    idx = np.arange(num_views)
+    test = idx % test_every == 0
+    return {"train": idx[~test], "test": idx[test]}
+
+
+def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
+    """Render the procedural scene described by `cfg` (the `scene` config group) for `seed`.
+
+    Layout and trajectory draw from separate seeded streams, so a change of trajectory
+    settings keeps the same room.
+    """
+    layout_rng, trajectory_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+    room = build_room(cfg, classes, layout_rng)
+    width, height = cfg.image.width, cfg.image.height
+    K = intrinsics_from_fov(width, height, cfg.image.hfov_deg)
+    poses = sample_trajectory(room, K, (height, width), cfg.num_views, classes.void_id, cfg.trajectory, trajectory_rng)
+    views = [
+        render_view(room, K, pose, height, width, classes.void_id, cfg.render)
+        for pose in tqdm(poses, desc=f"render {cfg.name}", unit="view", disable=not progress)
+    ]
+    stacked = {key: np.stack([v[key] for v in views]) for key in views[0]}
+    semantic = stacked["semantic"].astype(np.uint8)
+    instance = stacked["instance"].astype(np.uint16)
+    points = fuse_labelled_frames(stacked["depth"], stacked["rgb"], semantic, instance, K, poses, cfg.points.voxel_size)
+    return Scene(
+        name=f"{cfg.name}-s{seed}",
+        frame_ids=tuple(f"{i:06d}" for i in range(len(poses))),
+        rgb=stacked["rgb"],
+        depth=stacked["depth"],
+        intrinsics=K,
+        poses=poses,
+        split=test_split(len(poses), cfg.test_every),
+        classes=classes,
+        semantic=semantic,
+        instance=instance,
+        points=points,
+        metadata={"instance_classes": {str(k): v for k, v in room.instance_classes.items()},
+                  "room_size": room.size.tolist()},
+    )

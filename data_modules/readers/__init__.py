@@ -1,0 +1,1 @@
+"""Readers from scene layouts on disk into `data_modules.scene.Scene`."""

@@ -1,0 +1,199 @@
+"""The built-in scene layout: what `pvlff-generate` writes, and its reader.
+
+```
+<scene>/
+  scene.json          format, version, name, width, height, intrinsics [3x3] (pixel centres at
+                      +0.5), frames [ids], split {train, test}, classes, instances {id: class},
+                      points (file name or null), settings (what generated it)
+  rgb/<id>.png        uint8 RGB
+  depth/<id>.npy      float32 [H, W], planar z-depth in metres, 0 = invalid
+  pose/<id>.txt       4x4 camera-to-world, OpenCV axes, metres
+  semantic/<id>.png   uint8 or uint16 class ids (optional, with instance/)
+  instance/<id>.png   uint16 scene-consistent instance ids, 0 = none
+  points.ply          labelled surface points: x y z, red green blue, label, instance (optional)
+  contact_sheet.png   a picture of a few views with their labels
+```
+scene.json is written last and the folder appears in one rename, so a folder with a scene.json
+is complete.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from data_modules.atomic import atomic_directory
+from data_modules.classes import ClassSet
+from data_modules.ply import PlyError, read_ply_vertices, write_ply
+from data_modules.scene import LabelledPoints, Scene, SceneFormatError
+
+FORMAT, VERSION = "pvlff-scene", 1
+MANIFEST = "scene.json"
+
+
+def write_scene(scene: Scene, directory: Path, settings: dict) -> None:
+    """Write `scene` to `directory` atomically (replacing what was there)."""
+    with atomic_directory(directory) as tmp:
+        for sub in ("rgb", "depth", "pose") + (("semantic", "instance") if scene.semantic is not None else ()):
+            (tmp / sub).mkdir()
+        for i, fid in enumerate(scene.frame_ids):
+            cv2.imwrite(str(tmp / "rgb" / f"{fid}.png"), cv2.cvtColor(scene.rgb[i], cv2.COLOR_RGB2BGR))
+            np.save(tmp / "depth" / f"{fid}.npy", scene.depth[i].astype(np.float32))
+            np.savetxt(tmp / "pose" / f"{fid}.txt", scene.poses[i], fmt="%.10f")
+            if scene.semantic is not None:
+                cv2.imwrite(str(tmp / "semantic" / f"{fid}.png"), scene.semantic[i].astype(np.uint8 if len(scene.classes) < 256 else np.uint16))
+                cv2.imwrite(str(tmp / "instance" / f"{fid}.png"), scene.instance[i].astype(np.uint16))
+        if scene.points is not None:
+            p = scene.points
+            write_ply(tmp / "points.ply", {
+                "x": p.xyz[:, 0], "y": p.xyz[:, 1], "z": p.xyz[:, 2],
+                "red": p.rgb[:, 0], "green": p.rgb[:, 1], "blue": p.rgb[:, 2],
+                "label": p.semantic.astype(np.uint16), "instance": p.instance.astype(np.uint16),
+            })
+        h, w = scene.image_size
+        manifest = {
+            "format": FORMAT,
+            "version": VERSION,
+            "name": scene.name,
+            "width": w,
+            "height": h,
+            "intrinsics": scene.intrinsics.tolist(),
+            "frames": list(scene.frame_ids),
+            "split": {k: v.tolist() for k, v in scene.split.items()},
+            "classes": scene.classes.to_config() if scene.classes is not None else None,
+            "points": "points.ply" if scene.points is not None else None,
+            "metadata": scene.metadata,
+            "settings": settings,
+        }
+        (tmp / MANIFEST).write_text(json.dumps(manifest, indent=1))
+
+
+def read_manifest(directory: Path) -> dict:
+    """The parsed scene.json of a built-in scene folder, checked for format and version."""
+    directory = Path(directory)
+    if not directory.is_dir():
+        raise SceneFormatError(f"{directory}: scene folder does not exist (generate it with pvlff-generate)")
+    path = directory / MANIFEST
+    if not path.is_file():
+        raise SceneFormatError(f"{path}: missing; a built-in scene folder has a {MANIFEST} written last")
+    try:
+        manifest = json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise SceneFormatError(f"{path}: not valid JSON ({e})") from None
+    if manifest.get("format") != FORMAT or manifest.get("version") != VERSION:
+        raise SceneFormatError(
+            f"{path}: expected format {FORMAT!r} version {VERSION}, got {manifest.get('format')!r} "
+            f"version {manifest.get('version')!r}"
+        )
+    missing = {"name", "width", "height", "intrinsics", "frames", "split", "classes", "points"} - manifest.keys()
+    if missing:
+        raise SceneFormatError(f"{path}: missing keys {sorted(missing)}")
+    return manifest
+
+
+def _need(path: Path) -> Path:
+    if not path.is_file():
+        raise SceneFormatError(f"{path}: file missing (every frame listed in {MANIFEST} needs it)")
+    return path
+
+
+def _image(path: Path, shape: tuple[int, ...], dtypes: tuple[type, ...]) -> np.ndarray:
+    img = cv2.imread(str(_need(path)), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise SceneFormatError(f"{path}: cannot be decoded as an image")
+    if img.shape != shape or img.dtype not in dtypes:
+        raise SceneFormatError(
+            f"{path}: expected shape {shape} of {'/'.join(np.dtype(d).name for d in dtypes)}, "
+            f"got {img.shape} of {img.dtype}"
+        )
+    return img
+
+
+def _pose(path: Path) -> np.ndarray:
+    try:
+        pose = np.loadtxt(_need(path))
+    except ValueError as e:
+        raise SceneFormatError(f"{path}: not a 4x4 matrix of numbers ({e})") from None
+    if pose.shape != (4, 4) or not np.isfinite(pose).all():
+        raise SceneFormatError(f"{path}: expected a finite 4x4 camera-to-world matrix, got shape {pose.shape}")
+    rot = pose[:3, :3]
+    if not np.allclose(pose[3], [0, 0, 0, 1]) or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-4) or np.linalg.det(rot) < 0:
+        raise SceneFormatError(f"{path}: not a rigid camera-to-world transform (rotation and [0 0 0 1] last row)")
+    return pose
+
+
+def _depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
+    try:
+        depth = np.load(_need(path), allow_pickle=False)
+    except ValueError as e:
+        raise SceneFormatError(f"{path}: not a .npy array ({e})") from None
+    if depth.dtype != np.float32 or depth.shape != shape:
+        raise SceneFormatError(f"{path}: expected float32 metres of shape {shape}, got {depth.dtype} of shape {depth.shape}")
+    if not np.isfinite(depth).all() or (depth < 0).any():
+        raise SceneFormatError(f"{path}: depth must be finite and >= 0 (0 = invalid)")
+    return depth
+
+
+def _points(path: Path, classes: ClassSet) -> LabelledPoints:
+    try:
+        v = read_ply_vertices(_need(path))
+    except PlyError as e:
+        raise SceneFormatError(str(e)) from None
+    missing = {"x", "y", "z", "red", "green", "blue", "label", "instance"} - v.keys()
+    if missing:
+        raise SceneFormatError(f"{path}: vertex properties {sorted(missing)} missing")
+    if len(v["label"]) and v["label"].max() >= len(classes):
+        raise SceneFormatError(f"{path}: label {v['label'].max()} is not a class of {classes.name!r} ({len(classes)} classes)")
+    return LabelledPoints(
+        xyz=np.stack([v["x"], v["y"], v["z"]], axis=1).astype(np.float32),
+        rgb=np.stack([v["red"], v["green"], v["blue"]], axis=1).astype(np.uint8),
+        semantic=v["label"].astype(np.int32),
+        instance=v["instance"].astype(np.int32),
+    )
+
+
+def read_scene(path: Path) -> Scene:
+    """Read a built-in scene folder, checking every file against scene.json."""
+    directory = Path(path)
+    manifest = read_manifest(directory)
+    h, w = int(manifest["height"]), int(manifest["width"])
+    frames = [str(f) for f in manifest["frames"]]
+    if not frames:
+        raise SceneFormatError(f"{directory / MANIFEST}: lists no frames")
+    classes = ClassSet.from_config(manifest["classes"]) if manifest["classes"] is not None else None
+    labelled = classes is not None and (directory / "semantic").is_dir()
+    rgb, depth, poses, semantic, instance = [], [], [], [], []
+    for fid in frames:
+        rgb.append(cv2.cvtColor(_image(directory / "rgb" / f"{fid}.png", (h, w, 3), (np.uint8,)), cv2.COLOR_BGR2RGB))
+        depth.append(_depth(directory / "depth" / f"{fid}.npy", (h, w)))
+        poses.append(_pose(directory / "pose" / f"{fid}.txt"))
+        if labelled:
+            sem_path = directory / "semantic" / f"{fid}.png"
+            sem = _image(sem_path, (h, w), (np.uint8, np.uint16))
+            if sem.max() >= len(classes):
+                raise SceneFormatError(f"{sem_path}: class id {sem.max()} is not in {classes.name!r} ({len(classes)} classes)")
+            semantic.append(sem)
+            instance.append(_image(directory / "instance" / f"{fid}.png", (h, w), (np.uint16, np.uint8)))
+    split = {k: np.asarray(manifest["split"].get(k, []), dtype=np.int64) for k in ("train", "test")}
+    if np.intersect1d(split["train"], split["test"]).size:
+        raise SceneFormatError(f"{directory / MANIFEST}: train and test splits share frames")
+    try:
+        return Scene(
+            name=str(manifest["name"]),
+            frame_ids=tuple(frames),
+            rgb=np.stack(rgb),
+            depth=np.stack(depth),
+            intrinsics=np.asarray(manifest["intrinsics"], dtype=np.float64),
+            poses=np.stack(poses),
+            split=split,
+            classes=classes,
+            semantic=np.stack(semantic).astype(np.int32) if labelled else None,
+            instance=np.stack(instance).astype(np.int32) if labelled else None,
+            points=_points(directory / manifest["points"], classes) if manifest["points"] else None,
+            metadata=manifest.get("metadata", {}),
+        )
+    except ValueError as e:
+        raise SceneFormatError(f"{directory / MANIFEST}: {e}") from None

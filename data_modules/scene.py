@@ -1,0 +1,86 @@
+"""The Scene every reader returns: posed RGB-D frames, intrinsics and optional ground truth."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from data_modules.classes import ClassSet
+
+
+@dataclass(frozen=True)
+class LabelledPoints:
+    """A surface point cloud with per-point ground truth, for 3D evaluation."""
+
+    xyz: np.ndarray  # [M, 3] float32, metres, world frame
+    rgb: np.ndarray  # [M, 3] uint8
+    semantic: np.ndarray  # [M] int, class id (void = the class set's void id)
+    instance: np.ndarray  # [M] int, scene-consistent instance id (0 = none)
+
+    def __post_init__(self) -> None:
+        m = len(self.xyz)
+        if self.xyz.shape != (m, 3) or self.rgb.shape != (m, 3) or self.semantic.shape != (m,) or self.instance.shape != (m,):
+            raise ValueError(
+                "LabelledPoints: expected xyz [M, 3], rgb [M, 3], semantic [M], instance [M]; got "
+                f"{self.xyz.shape}, {self.rgb.shape}, {self.semantic.shape}, {self.instance.shape}"
+            )
+
+
+@dataclass(frozen=True)
+class Scene:
+    """Frames in the camera convention of `data_modules.camera` (OpenCV, camera-to-world, metres).
+
+    `split` maps "train" and "test" to frame indices. Ground truth (`semantic`, `instance`,
+    `points`) is optional; where present, `classes` says what the ids mean.
+    """
+
+    name: str
+    frame_ids: tuple[str, ...]  # [N] names of the frames in the source layout
+    rgb: np.ndarray  # [N, H, W, 3] uint8
+    depth: np.ndarray  # [N, H, W] float32, planar z-depth in metres, 0 = invalid
+    intrinsics: np.ndarray  # [3, 3] float64, pixel centres at +0.5
+    poses: np.ndarray  # [N, 4, 4] float64, camera-to-world
+    split: dict[str, np.ndarray]  # "train" / "test" -> [n] int frame indices
+    classes: ClassSet | None = None
+    semantic: np.ndarray | None = None  # [N, H, W] int, class ids
+    instance: np.ndarray | None = None  # [N, H, W] int, scene-consistent instance ids (0 = none)
+    points: LabelledPoints | None = None
+    metadata: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        n, h, w = self.depth.shape
+        expected = {
+            "frame_ids": (len(self.frame_ids), n),
+            "rgb": (self.rgb.shape, (n, h, w, 3)),
+            "intrinsics": (self.intrinsics.shape, (3, 3)),
+            "poses": (self.poses.shape, (n, 4, 4)),
+        }
+        if self.semantic is not None:
+            expected["semantic"] = (self.semantic.shape, (n, h, w))
+        if self.instance is not None:
+            expected["instance"] = (self.instance.shape, (n, h, w))
+        for name, (got, want) in expected.items():
+            if got != want:
+                raise ValueError(f"Scene {self.name!r}: {name} has shape {got}, expected {want}")
+        if (self.semantic is not None or self.points is not None) and self.classes is None:
+            raise ValueError(f"Scene {self.name!r}: ground-truth labels need a class set")
+        for key in ("train", "test"):
+            idx = self.split.get(key)
+            if idx is None:
+                raise ValueError(f"Scene {self.name!r}: split has no {key!r} frames")
+            if len(idx) and (idx.min() < 0 or idx.max() >= n):
+                raise ValueError(f"Scene {self.name!r}: {key} split indexes outside 0..{n - 1}")
+
+    @property
+    def num_frames(self) -> int:
+        return self.depth.shape[0]
+
+    @property
+    def image_size(self) -> tuple[int, int]:
+        """(H, W)."""
+        return self.depth.shape[1], self.depth.shape[2]
+
+
+class SceneFormatError(ValueError):
+    """A scene on disk is not in the expected layout; the message names the file and what was expected."""

@@ -1,0 +1,23 @@
+"""Console scripts: thin Hydra entry points over the plain stage functions."""
+
+from __future__ import annotations
+
+import hydra
+from omegaconf import DictConfig
+
+from pvlff.config import config_dir
+
+
+def _run(config_name: str, stage) -> None:
+    @hydra.main(config_path=str(config_dir()), config_name=config_name, version_base="1.3")
+    def main(cfg: DictConfig) -> None:
+        stage(cfg)
+
+    main()
+
+
+def generate() -> None:
+    """pvlff-generate: render a built-in procedural scene."""
+    from pvlff.generate import generate as stage
+
+    _run("generate", stage)

@@ -1,0 +1,28 @@
+"""Where the Hydra configs live, and building objects from them."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from hydra.utils import instantiate
+from omegaconf import DictConfig
+
+
+def config_dir() -> Path:
+    """The `conf/` folder of the checkout this package is installed from (editable install),
+    or PVLFF_CONFIG_DIR."""
+    path = Path(os.environ.get("PVLFF_CONFIG_DIR", Path(__file__).resolve().parents[2] / "conf"))
+    if not (path / "generate.yaml").is_file():
+        raise FileNotFoundError(
+            f"pvlff configs not found in {path}: install pvlff editable from its checkout "
+            "(pip install -e .) or set PVLFF_CONFIG_DIR to the checkout's conf/ folder"
+        )
+    return path
+
+
+def instantiate_loggers(cfg: DictConfig | None) -> list:
+    """Lightning loggers from the `logger` group: a mapping of name -> logger config."""
+    if not cfg:
+        return []
+    return [instantiate(c) for c in cfg.values() if c is not None and "_target_" in c]
