@@ -21,6 +21,7 @@ demo: $(STAMP)
 # Lint and the whole suite, slow end-to-end tests included (what CI runs).
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/ruff format --check .
 	$(BIN)/pytest -m "slow or not slow"
 
 # The fast tests only.

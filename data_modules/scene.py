@@ -20,7 +20,12 @@ class LabelledPoints:
 
     def __post_init__(self) -> None:
         m = len(self.xyz)
-        if self.xyz.shape != (m, 3) or self.rgb.shape != (m, 3) or self.semantic.shape != (m,) or self.instance.shape != (m,):
+        if (
+            self.xyz.shape != (m, 3)
+            or self.rgb.shape != (m, 3)
+            or self.semantic.shape != (m,)
+            or self.instance.shape != (m,)
+        ):
             raise ValueError(
                 "LabelledPoints: expected xyz [M, 3], rgb [M, 3], semantic [M], instance [M]; got "
                 f"{self.xyz.shape}, {self.rgb.shape}, {self.semantic.shape}, {self.instance.shape}"

@@ -5,4 +5,5 @@ sweep:
   dir: ${paths.output_root}/${task_name}/multiruns/${now:%Y-%m-%d}_${now:%H-%M-%S}
   subdir: ${hydra.job.num}
 job:
+  name: ${task_name}
   chdir: false

@@ -64,7 +64,8 @@ trajectory:
   eye_height: [1.0, 1.8]
   pitch_deg: [-50.0, 15.0]
   clearance: 0.35  # metres from any surface
-  max_key_distance: 2.5
+  max_key_distance: 2.5  # metres between keyframes
+  max_turn_deg: 60.0  # change of view direction between keyframes
   target_jitter: 0.15
   views_per_segment: 8
   min_visible_objects: 3

@@ -178,7 +178,11 @@ def bag(rng: np.random.Generator, mats: Materials) -> ObjectModel:
 
 def refrigerator(rng: np.random.Generator, mats: Materials) -> ObjectModel:
     w, d, h = rng.uniform(0.6, 0.75), 0.65, rng.uniform(1.7, 1.9)
-    shell, door, handle = mats("ceramic", "plain", 1.0, 0.05), mats("ceramic", "noise", 0.5, 0.08), mats("metal", "plain", 1.0)
+    shell, door, handle = (
+        mats("ceramic", "plain", 1.0, 0.05),
+        mats("ceramic", "noise", 0.5, 0.08),
+        mats("metal", "plain", 1.0),
+    )
     split = h * 0.68
     parts = [
         box(0, 0.02, 0.0, w, d - 0.04, h, shell),
@@ -200,7 +204,9 @@ def cabinet(rng: np.random.Generator, mats: Materials) -> ObjectModel:
     return ObjectModel("cabinet", parts, (w / 2 + 0.01, d / 2 + 0.03))
 
 
-def _props_on(rng: np.random.Generator, mats: Materials, top_z: float, w: float, d: float, count: int) -> list[ObjectModel]:
+def _props_on(
+    rng: np.random.Generator, mats: Materials, top_z: float, w: float, d: float, count: int
+) -> list[ObjectModel]:
     props = []
     for _ in range(count):
         pw, pd, ph = rng.uniform(0.08, 0.25), rng.uniform(0.08, 0.2), rng.uniform(0.05, 0.3)
@@ -212,7 +218,11 @@ def _props_on(rng: np.random.Generator, mats: Materials, top_z: float, w: float,
 
 def table(rng: np.random.Generator, mats: Materials) -> ObjectModel:
     low = rng.random() < 0.35  # coffee table or dining table
-    w, d, h = (rng.uniform(0.9, 1.2), rng.uniform(0.5, 0.6), 0.45) if low else (rng.uniform(1.2, 1.6), rng.uniform(0.75, 0.9), 0.74)
+    w, d, h = (
+        (rng.uniform(0.9, 1.2), rng.uniform(0.5, 0.6), 0.45)
+        if low
+        else (rng.uniform(1.2, 1.6), rng.uniform(0.75, 0.9), 0.74)
+    )
     top, leg = mats("wood", rng.choice(["wood", "plain"]), 0.4), mats("wood", "plain", 1.0)
     parts = legs(w, d, h - 0.04, 0.06, 0.04, leg) + [box(0, 0, h - 0.04, w, d, 0.04, top)]
     props = _props_on(rng, mats, h, w * 0.5, d * 0.5, int(rng.integers(1, 3)))
@@ -242,7 +252,11 @@ def shelves(rng: np.random.Generator, mats: Materials) -> ObjectModel:
 
 def counter(rng: np.random.Generator, mats: Materials) -> ObjectModel:
     w, d, h = rng.uniform(1.6, 2.2), 0.6, 0.88
-    body, top, front = mats("paint", "plain", 1.0), mats("stone", rng.choice(["noise", "checker"]), 0.2), mats("wood", "wood", 0.3)
+    body, top, front = (
+        mats("paint", "plain", 1.0),
+        mats("stone", rng.choice(["noise", "checker"]), 0.2),
+        mats("wood", "wood", 0.3),
+    )
     parts = [box(0, 0.02, 0.0, w, d - 0.04, h - 0.04, body), box(0, -0.01, h - 0.04, w + 0.02, d + 0.02, 0.04, top)]
     n = int(np.round(w / 0.5))
     for i in range(n):
@@ -306,5 +320,22 @@ def clutter(rng: np.random.Generator, mats: Materials) -> ObjectModel:
 
 BUILDERS: dict[str, Callable[[np.random.Generator, Materials], ObjectModel]] = {
     f.__name__.replace("clutter", "void"): f
-    for f in (chair, sofa, bed, television, toilet, sink, bag, refrigerator, cabinet, table, shelves, counter, lamp, door, window, clutter)
+    for f in (
+        chair,
+        sofa,
+        bed,
+        television,
+        toilet,
+        sink,
+        bag,
+        refrigerator,
+        cabinet,
+        table,
+        shelves,
+        counter,
+        lamp,
+        door,
+        window,
+        clutter,
+    )
 }

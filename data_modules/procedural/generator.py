@@ -21,13 +21,16 @@ def test_split(num_views: int, test_every: int) -> dict[str, np.ndarray]:
     return {"train": idx[~test], "test": idx[test]}
 
 
-def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
-    """Render the procedural scene described by `cfg` (the `scene` config group) for `seed`.
+def scene_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
+    """Separate streams for the layout and the trajectory, so a change of trajectory settings
+    keeps the same room."""
+    layout, trajectory = np.random.SeedSequence(seed).spawn(2)
+    return np.random.default_rng(layout), np.random.default_rng(trajectory)
 
-    Layout and trajectory draw from separate seeded streams, so a change of trajectory
-    settings keeps the same room.
-    """
-    layout_rng, trajectory_rng = (np.random.default_rng(s) for s in np.random.SeedSequence(seed).spawn(2))
+
+def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
+    """Render the procedural scene described by `cfg` (the `scene` config group) for `seed`."""
+    layout_rng, trajectory_rng = scene_rngs(seed)
     room = build_room(cfg, classes, layout_rng)
     width, height = cfg.image.width, cfg.image.height
     K = intrinsics_from_fov(width, height, cfg.image.hfov_deg)
@@ -52,6 +55,8 @@ def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
         semantic=semantic,
         instance=instance,
         points=points,
-        metadata={"instance_classes": {str(k): v for k, v in room.instance_classes.items()},
-                  "room_size": room.size.tolist()},
+        metadata={
+            "instance_classes": {str(k): v for k, v in room.instance_classes.items()},
+            "room_size": room.size.tolist(),
+        },
     )

@@ -89,10 +89,17 @@ class GroupedBoxes:
         for idx in groups:
             corners = signs[None] * parts.half[idx, None, :]  # [p, 8, 3] local corners
             c, s = np.cos(parts.yaw[idx])[:, None], np.sin(parts.yaw[idx])[:, None]
-            world = np.stack(
-                [c * corners[..., 0] - s * corners[..., 1], s * corners[..., 0] + c * corners[..., 1], corners[..., 2]],
-                axis=-1,
-            ) + parts.centre[idx, None, :]
+            world = (
+                np.stack(
+                    [
+                        c * corners[..., 0] - s * corners[..., 1],
+                        s * corners[..., 0] + c * corners[..., 1],
+                        corners[..., 2],
+                    ],
+                    axis=-1,
+                )
+                + parts.centre[idx, None, :]
+            )
             lo.append(world.reshape(-1, 3).min(0))
             hi.append(world.reshape(-1, 3).max(0))
         lo, hi = np.array(lo), np.array(hi)

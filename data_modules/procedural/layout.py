@@ -106,18 +106,30 @@ class _Placer:
         side = int(self.rng.integers(4))  # the chair's back points away from the table
         along = self.rng.uniform(-0.5, 0.5)
         off = half[1] + 1.5 * self.cfg.gap  # just clear of the table's footprint
-        offs = [(along * t_half[0], -t_half[1] - off), (t_half[0] + off, along * t_half[1]),
-                (along * t_half[0], t_half[1] + off), (-t_half[0] - off, along * t_half[1])]
+        offs = [
+            (along * t_half[0], -t_half[1] - off),
+            (t_half[0] + off, along * t_half[1]),
+            (along * t_half[0], t_half[1] + off),
+            (-t_half[0] - off, along * t_half[1]),
+        ]
         centre = t_centre + yaw_matrix(t_yaw)[:2, :2] @ np.array(offs[side])
         yaw = t_yaw + (0.0, np.pi / 2, np.pi, -np.pi / 2)[side] + np.pi
         return centre, yaw, _corners(centre, yaw, half)
 
     def place(self, model: ObjectModel, mode: str, keep_clear: float) -> tuple[np.ndarray, float]:
-        strategies = {"wall": [self._against_wall], "free": [self._free],
-                      "wall_or_free": [self._against_wall, self._free], "table": [self._at_table, self._free]}[mode]
+        strategies = {
+            "wall": [self._against_wall],
+            "free": [self._free],
+            "wall_or_free": [self._against_wall, self._free],
+            "table": [self._at_table, self._free],
+        }[mode]
         for strategy in strategies:
             for _ in range(self.cfg.max_tries):
-                found = strategy(model.footprint, keep_clear) if strategy == self._against_wall else strategy(model.footprint)
+                found = (
+                    strategy(model.footprint, keep_clear)
+                    if strategy == self._against_wall
+                    else strategy(model.footprint)
+                )
                 if found is not None and self._fits(found[2]):
                     self.footprints.append(found[2])
                     if model.class_name == "table":

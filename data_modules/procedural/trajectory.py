@@ -34,8 +34,11 @@ class _Checker:
         _, _, _, part = cast(self.room, self.K, look_at(eye, target, _UP), *self.size)
         _, instance = labels(self.room, part, self.void_id)
         ids, counts = np.unique(instance, return_counts=True)
-        keep = [c / instance.size >= self.cfg.min_object_fraction for i, c in zip(ids, counts, strict=True)
-                if i > 0 and i not in self.structural]
+        keep = [
+            c / instance.size >= self.cfg.min_object_fraction
+            for i, c in zip(ids, counts, strict=True)
+            if i > 0 and i not in self.structural
+        ]
         return sum(keep) >= self.cfg.min_visible_objects
 
 
@@ -60,24 +63,35 @@ def sample_trajectory(
         target = targets[int(rng.integers(len(targets)))] + rng.normal(0.0, cfg.target_jitter, 3)
         return eye, target
 
+    def turn_ok(eye_a, target_a, eye_b, target_b) -> bool:
+        a, b = target_a - eye_a, target_b - eye_b
+        cos = a @ b / (np.linalg.norm(a) * np.linalg.norm(b))
+        return np.degrees(np.arccos(np.clip(cos, -1, 1))) <= cfg.max_turn_deg
+
     for _ in range(cfg.max_tries):
         eye, target = keyframe(None)
         if check.eye_ok(eye) and check.view_ok(eye, target):
             break
     else:
-        raise LayoutError(f"no free camera position seeing {cfg.min_visible_objects} objects after {cfg.max_tries} tries")
+        raise LayoutError(
+            f"no free camera position seeing {cfg.min_visible_objects} objects after {cfg.max_tries} tries"
+        )
     poses = [look_at(eye, target, _UP)]
     n = cfg.views_per_segment
     while len(poses) < num_views:
         for _ in range(cfg.max_tries):
             eye2, target2 = keyframe(eye)
+            if not turn_ok(eye, target, eye2, target2):
+                continue
             ts = (np.arange(1, n + 1) / n)[:, None]
             ease = ts * ts * (3 - 2 * ts)  # smoothstep: slow in and out at keyframes
             eyes, aims = eye + ease * (eye2 - eye), target + ease * (target2 - target)
             if all(check.eye_ok(e) for e in eyes) and all(check.view_ok(e, a) for e, a in zip(eyes, aims, strict=True)):
                 break
         else:
-            raise LayoutError(f"trajectory stuck after {len(poses)} views: no reachable keyframe in {cfg.max_tries} tries")
+            raise LayoutError(
+                f"trajectory stuck after {len(poses)} views: no reachable keyframe in {cfg.max_tries} tries"
+            )
         poses += [look_at(e, a, _UP) for e, a in zip(eyes, aims, strict=True)]
         eye, target = eye2, target2
     return np.stack(poses[:num_views])

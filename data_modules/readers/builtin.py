@@ -44,15 +44,26 @@ def write_scene(scene: Scene, directory: Path, settings: dict) -> None:
             np.save(tmp / "depth" / f"{fid}.npy", scene.depth[i].astype(np.float32))
             np.savetxt(tmp / "pose" / f"{fid}.txt", scene.poses[i], fmt="%.10f")
             if scene.semantic is not None:
-                cv2.imwrite(str(tmp / "semantic" / f"{fid}.png"), scene.semantic[i].astype(np.uint8 if len(scene.classes) < 256 else np.uint16))
+                cv2.imwrite(
+                    str(tmp / "semantic" / f"{fid}.png"),
+                    scene.semantic[i].astype(np.uint8 if len(scene.classes) < 256 else np.uint16),
+                )
                 cv2.imwrite(str(tmp / "instance" / f"{fid}.png"), scene.instance[i].astype(np.uint16))
         if scene.points is not None:
             p = scene.points
-            write_ply(tmp / "points.ply", {
-                "x": p.xyz[:, 0], "y": p.xyz[:, 1], "z": p.xyz[:, 2],
-                "red": p.rgb[:, 0], "green": p.rgb[:, 1], "blue": p.rgb[:, 2],
-                "label": p.semantic.astype(np.uint16), "instance": p.instance.astype(np.uint16),
-            })
+            write_ply(
+                tmp / "points.ply",
+                {
+                    "x": p.xyz[:, 0],
+                    "y": p.xyz[:, 1],
+                    "z": p.xyz[:, 2],
+                    "red": p.rgb[:, 0],
+                    "green": p.rgb[:, 1],
+                    "blue": p.rgb[:, 2],
+                    "label": p.semantic.astype(np.uint16),
+                    "instance": p.instance.astype(np.uint16),
+                },
+            )
         h, w = scene.image_size
         manifest = {
             "format": FORMAT,
@@ -120,7 +131,11 @@ def _pose(path: Path) -> np.ndarray:
     if pose.shape != (4, 4) or not np.isfinite(pose).all():
         raise SceneFormatError(f"{path}: expected a finite 4x4 camera-to-world matrix, got shape {pose.shape}")
     rot = pose[:3, :3]
-    if not np.allclose(pose[3], [0, 0, 0, 1]) or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-4) or np.linalg.det(rot) < 0:
+    if (
+        not np.allclose(pose[3], [0, 0, 0, 1])
+        or not np.allclose(rot.T @ rot, np.eye(3), atol=1e-4)
+        or np.linalg.det(rot) < 0
+    ):
         raise SceneFormatError(f"{path}: not a rigid camera-to-world transform (rotation and [0 0 0 1] last row)")
     return pose
 
@@ -131,7 +146,9 @@ def _depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
     except ValueError as e:
         raise SceneFormatError(f"{path}: not a .npy array ({e})") from None
     if depth.dtype != np.float32 or depth.shape != shape:
-        raise SceneFormatError(f"{path}: expected float32 metres of shape {shape}, got {depth.dtype} of shape {depth.shape}")
+        raise SceneFormatError(
+            f"{path}: expected float32 metres of shape {shape}, got {depth.dtype} of shape {depth.shape}"
+        )
     if not np.isfinite(depth).all() or (depth < 0).any():
         raise SceneFormatError(f"{path}: depth must be finite and >= 0 (0 = invalid)")
     return depth
@@ -146,7 +163,9 @@ def _points(path: Path, classes: ClassSet) -> LabelledPoints:
     if missing:
         raise SceneFormatError(f"{path}: vertex properties {sorted(missing)} missing")
     if len(v["label"]) and v["label"].max() >= len(classes):
-        raise SceneFormatError(f"{path}: label {v['label'].max()} is not a class of {classes.name!r} ({len(classes)} classes)")
+        raise SceneFormatError(
+            f"{path}: label {v['label'].max()} is not a class of {classes.name!r} ({len(classes)} classes)"
+        )
     return LabelledPoints(
         xyz=np.stack([v["x"], v["y"], v["z"]], axis=1).astype(np.float32),
         rgb=np.stack([v["red"], v["green"], v["blue"]], axis=1).astype(np.uint8),
@@ -174,7 +193,9 @@ def read_scene(path: Path) -> Scene:
             sem_path = directory / "semantic" / f"{fid}.png"
             sem = _image(sem_path, (h, w), (np.uint8, np.uint16))
             if sem.max() >= len(classes):
-                raise SceneFormatError(f"{sem_path}: class id {sem.max()} is not in {classes.name!r} ({len(classes)} classes)")
+                raise SceneFormatError(
+                    f"{sem_path}: class id {sem.max()} is not in {classes.name!r} ({len(classes)} classes)"
+                )
             semantic.append(sem)
             instance.append(_image(directory / "instance" / f"{fid}.png", (h, w), (np.uint16, np.uint8)))
     split = {k: np.asarray(manifest["split"].get(k, []), dtype=np.int64) for k in ("train", "test")}

@@ -47,8 +47,14 @@ def generate(cfg: DictConfig) -> Path:
             things[classes.names[class_id]] += 1
     log.info(
         "wrote %s: %d views (%d test) at %dx%d, %d labelled points, things %s, in %.1f s",
-        target, scene.num_frames, len(scene.split["test"]), scene.image_size[1], scene.image_size[0],
-        len(scene.points.xyz), {k: v for k, v in things.items() if v}, time.perf_counter() - start,
+        target,
+        scene.num_frames,
+        len(scene.split["test"]),
+        scene.image_size[1],
+        scene.image_size[0],
+        len(scene.points.xyz),
+        {k: v for k, v in things.items() if v},
+        time.perf_counter() - start,
     )
     log.info("contact sheet: %s", target / "contact_sheet.png")
     return target

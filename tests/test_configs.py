@@ -1,0 +1,68 @@
+"""Every root config composes; bad overrides are refused with the key named."""
+
+from __future__ import annotations
+
+import pytest
+from conftest import compose_config
+from hydra.errors import ConfigCompositionException
+from omegaconf import OmegaConf
+
+from data_modules.classes import ClassSet
+
+ROOTS = ["generate", "precompute", "train", "eval", "table"]
+
+
+@pytest.mark.parametrize("name", ROOTS)
+def test_root_config_composes(name, tmp_path):
+    cfg = compose_config(name, [f"paths.output_root={tmp_path}"])
+    assert cfg.task_name == name
+    assert cfg.paths.scenes_dir == f"{tmp_path}/scenes"
+    # every value that needs no run-time input resolves
+    missing = {"eval": "run_dir", "table": "multirun_dir"}.get(name)
+    for key in cfg:
+        if key not in (missing, "logger", "trainer"):
+            OmegaConf.to_container(cfg[key], resolve=True) if OmegaConf.is_config(cfg[key]) else cfg[key]
+    if missing:
+        assert OmegaConf.is_missing(cfg, missing)
+
+
+def test_unknown_key_is_refused_with_its_name():
+    with pytest.raises(ConfigCompositionException, match="no_such_key"):
+        compose_config("generate", ["scene.no_such_key=1"])
+
+
+def test_unknown_group_option_is_refused():
+    with pytest.raises(ConfigCompositionException, match="logger"):
+        compose_config("train", ["logger=no_such_logger"])
+
+
+def test_several_loggers_compose_together():
+    cfg = compose_config("train", ["logger=[csv,tensorboard,wandb]"])
+    assert set(cfg.logger) == {"csv", "tensorboard", "wandb"}
+    assert cfg.logger.wandb.offline is True
+
+
+def test_data_config_points_at_the_generated_scene_name():
+    gen = compose_config("generate", [])
+    train = compose_config("train", [])
+    assert train.data.reader.path.endswith(f"/scenes/{gen.scene.name}-s{gen.seed}")
+
+
+def test_class_set_matches_the_benchmark_list():
+    classes = ClassSet.from_config(compose_config("generate", []).classes)
+    assert len(classes) == 22 and classes.void_id == 0
+    assert [classes.names[i] for i in classes.thing_ids] == [
+        "bed",
+        "chair",
+        "sofa",
+        "refrigerator",
+        "television",
+        "person",
+        "toilet",
+        "sink",
+        "bag",
+    ]
+    assert classes.id_of("otherprop") == 21 and classes.id_of("lamp") == 19
+    assert ClassSet.from_config(classes.to_config()) == classes
+    with pytest.raises(KeyError, match="laptop"):
+        classes.id_of("laptop")
