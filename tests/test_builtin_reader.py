@@ -36,7 +36,6 @@ def test_reader_round_trips_what_the_generator_wrote(small_scene, tmp_path):
 
 def test_generated_scene_matches_the_in_memory_render(small_scene_dir, small_scene):
     from conftest import SMALL_SCENE, compose_config
-
     from data_modules.classes import ClassSet
     from data_modules.procedural.generator import generate_scene
 

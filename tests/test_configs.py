@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
-from conftest import compose_config
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
+from conftest import compose_config
 from data_modules.classes import ClassSet
 
 ROOTS = ["generate", "precompute", "train", "eval", "table"]

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import cv2
 import pytest
-from conftest import SMALL_SCENE, compose_config
 
+from conftest import SMALL_SCENE, compose_config
 from pvlff.generate import generate
 
 CLI = Path(sys.executable).parent / "pvlff-generate"

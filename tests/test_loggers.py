@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from conftest import compose_config
 from omegaconf import open_dict
 
+from conftest import compose_config
 from pvlff.config import instantiate_loggers
 
 

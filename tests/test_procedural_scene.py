@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import SMALL_SCENE, compose_config
 
+from conftest import SMALL_SCENE, compose_config
 from data_modules.camera import backproject, camera_directions, project
 from data_modules.classes import ClassSet
 from data_modules.procedural.generator import generate_scene, scene_rngs

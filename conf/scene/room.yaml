@@ -64,10 +64,10 @@ trajectory:
   eye_height: [1.0, 1.8]
   pitch_deg: [-50.0, 15.0]
   clearance: 0.35  # metres from any surface
-  max_key_distance: 2.5  # metres between keyframes
-  max_turn_deg: 60.0  # change of view direction between keyframes
+  view_distance: [1.5, 3.0]  # metres from a keyframe's object towards the room centre
+  lateral_jitter: 0.5
   target_jitter: 0.15
-  views_per_segment: 8
+  views_per_segment: 6
   min_visible_objects: 3
   min_object_fraction: 0.005
   check_downscale: 4

@@ -26,72 +26,83 @@ class _Checker:
         lo, hi = self.cfg.eye_height
         return lo <= eye[2] <= hi and self.room.boxes.parts.distance(eye[None])[0].min() >= self.cfg.clearance
 
-    def view_ok(self, eye: np.ndarray, target: np.ndarray) -> bool:
+    def visible_objects(self, eye: np.ndarray, target: np.ndarray) -> set[int] | None:
+        """Instance ids of the furniture a view sees, or None if the view is unusable (pitch
+        out of range, or fewer than `min_visible_objects` objects in it)."""
         direction = target - eye
         pitch = np.degrees(np.arcsin(direction[2] / np.linalg.norm(direction)))
         if not self.cfg.pitch_deg[0] <= pitch <= self.cfg.pitch_deg[1]:
-            return False
+            return None
         _, _, _, part = cast(self.room, self.K, look_at(eye, target, _UP), *self.size)
         _, instance = labels(self.room, part, self.void_id)
         ids, counts = np.unique(instance, return_counts=True)
-        keep = [
-            c / instance.size >= self.cfg.min_object_fraction
+        seen = {
+            int(i)
             for i, c in zip(ids, counts, strict=True)
-            if i > 0 and i not in self.structural
-        ]
-        return sum(keep) >= self.cfg.min_visible_objects
+            if i > 0 and i not in self.structural and c / instance.size >= self.cfg.min_object_fraction
+        }
+        return seen if len(seen) >= self.cfg.min_visible_objects else None
+
+
+def _tour(room: Room, count: int, rng: np.random.Generator) -> list[np.ndarray]:
+    """`count` look-at targets: furniture centres in angular order around the room centre,
+    evenly spaced from a random start, so consecutive keyframes turn gradually and the whole
+    tour circles the room."""
+    furniture = [o.centre for o in room.objects if not o.structural and o.instance_id > 0]
+    middle = room.size / 2
+    order = np.argsort([np.arctan2(c[1] - middle[1], c[0] - middle[0]) for c in furniture])
+    start = rng.uniform(0, len(order))
+    return [furniture[order[int(start + k * len(order) / count) % len(order)]] for k in range(count)]
 
 
 def sample_trajectory(
     room: Room, K: np.ndarray, image_size: tuple[int, int], num_views: int, void_id: int, cfg, rng: np.random.Generator
 ) -> np.ndarray:
-    """[num_views, 4, 4] camera-to-world poses: keyframes (eye, look-at target) joined by
-    `cfg.views_per_segment` interpolated views each, every view in free space and seeing at
-    least `cfg.min_visible_objects` objects."""
+    """[num_views, 4, 4] camera-to-world poses along a tour of the room.
+
+    Each keyframe looks at the next object of the tour from a point between it and the room
+    centre; `cfg.views_per_segment` eased views join consecutive keyframes. Every view is in
+    free space and sees at least `cfg.min_visible_objects` objects.
+    """
     check = _Checker(room, K, image_size, void_id, cfg)
-    targets = [o.centre for o in room.objects if not o.structural]
-    lo = np.array([0.0, 0.0, cfg.eye_height[0]])
-    hi = np.array([room.size[0], room.size[1], cfg.eye_height[1]])
-
-    def keyframe(previous: np.ndarray | None):
-        eye = rng.uniform(lo, hi)
-        if previous is not None:  # stay within reach of the last keyframe for a smooth path
-            step = eye - previous
-            norm = np.linalg.norm(step)
-            if norm > cfg.max_key_distance:
-                eye = previous + step * cfg.max_key_distance / norm
-        target = targets[int(rng.integers(len(targets)))] + rng.normal(0.0, cfg.target_jitter, 3)
-        return eye, target
-
-    def turn_ok(eye_a, target_a, eye_b, target_b) -> bool:
-        a, b = target_a - eye_a, target_b - eye_b
-        cos = a @ b / (np.linalg.norm(a) * np.linalg.norm(b))
-        return np.degrees(np.arccos(np.clip(cos, -1, 1))) <= cfg.max_turn_deg
-
-    for _ in range(cfg.max_tries):
-        eye, target = keyframe(None)
-        if check.eye_ok(eye) and check.view_ok(eye, target):
-            break
-    else:
-        raise LayoutError(
-            f"no free camera position seeing {cfg.min_visible_objects} objects after {cfg.max_tries} tries"
-        )
-    poses = [look_at(eye, target, _UP)]
     n = cfg.views_per_segment
-    while len(poses) < num_views:
-        for _ in range(cfg.max_tries):
-            eye2, target2 = keyframe(eye)
-            if not turn_ok(eye, target, eye2, target2):
-                continue
-            ts = (np.arange(1, n + 1) / n)[:, None]
-            ease = ts * ts * (3 - 2 * ts)  # smoothstep: slow in and out at keyframes
-            eyes, aims = eye + ease * (eye2 - eye), target + ease * (target2 - target)
-            if all(check.eye_ok(e) for e in eyes) and all(check.view_ok(e, a) for e, a in zip(eyes, aims, strict=True)):
+    ts = (np.arange(1, n + 1) / n)[:, None]
+    ease = ts * ts * (3 - 2 * ts)  # smoothstep: slow in and out at keyframes
+    middle = room.size / 2
+
+    def keyframe(target: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        towards = middle[:2] - target[:2]
+        norm = np.linalg.norm(towards)
+        towards = towards / norm if norm > 1e-3 else rng.normal(size=2) / np.sqrt(2)
+        side = np.array([-towards[1], towards[0]])
+        xy = target[:2] + towards * rng.uniform(*cfg.view_distance) + side * rng.normal(0.0, cfg.lateral_jitter)
+        eye = np.array([xy[0], xy[1], rng.uniform(*cfg.eye_height)])
+        return eye, target + rng.normal(0.0, cfg.target_jitter, 3)
+
+    def usable(eyes: np.ndarray, aims: np.ndarray) -> bool:
+        return all(check.eye_ok(e) for e in eyes) and all(
+            check.visible_objects(e, a) is not None for e, a in zip(eyes, aims, strict=True)
+        )
+
+    furniture = [o.centre for o in room.objects if not o.structural and o.instance_id > 0]
+    targets = _tour(room, int(np.ceil((num_views - 1) / n)) + 1, rng)
+    poses, eye, aim = [], None, None
+    for k, target in enumerate(targets):
+        for attempt in range(cfg.max_tries):
+            # an object that cannot be reached from here gives way to any other after half the tries
+            fallback = furniture[int(rng.integers(len(furniture)))]
+            eye2, aim2 = keyframe(target if attempt < cfg.max_tries // 2 else fallback)
+            if eye is None:
+                eyes, aims = eye2[None], aim2[None]
+            else:
+                eyes, aims = eye + ease * (eye2 - eye), aim + ease * (aim2 - aim)
+            if usable(eyes, aims):
                 break
         else:
             raise LayoutError(
-                f"trajectory stuck after {len(poses)} views: no reachable keyframe in {cfg.max_tries} tries"
+                f"trajectory stuck at keyframe {k} ({len(poses)} views): no free view of any object "
+                f"in {cfg.max_tries} tries; relax scene.trajectory (clearance, view_distance)"
             )
         poses += [look_at(e, a, _UP) for e, a in zip(eyes, aims, strict=True)]
-        eye, target = eye2, target2
+        eye, aim = eye2, aim2
     return np.stack(poses[:num_views])
