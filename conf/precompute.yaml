@@ -3,6 +3,11 @@ defaults:
   - paths: default
   - hydra: default
   - data: builtin
+  - teacher/vl: simulated_lseg
+  - teacher/instance: multiscale
   - _self_
 
 task_name: precompute
+cache_root: ${paths.cache_dir}
+progress: true
+preview_frames: 4  # frames shown in each entry's preview.png

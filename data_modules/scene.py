@@ -33,6 +33,18 @@ class LabelledPoints:
 
 
 @dataclass(frozen=True)
+class Frame:
+    """What a 2D teacher sees of one frame (real teachers use `rgb` only)."""
+
+    index: int
+    frame_id: str
+    rgb: np.ndarray  # [H, W, 3] uint8
+    depth: np.ndarray  # [H, W] float32 metres, 0 = invalid
+    semantic: np.ndarray | None  # [H, W] class ids
+    instance: np.ndarray | None  # [H, W] instance ids
+
+
+@dataclass(frozen=True)
 class Scene:
     """Frames in the camera convention of `data_modules.camera` (OpenCV, camera-to-world, metres).
 
@@ -76,6 +88,17 @@ class Scene:
                 raise ValueError(f"Scene {self.name!r}: split has no {key!r} frames")
             if len(idx) and (idx.min() < 0 or idx.max() >= n):
                 raise ValueError(f"Scene {self.name!r}: {key} split indexes outside 0..{n - 1}")
+
+    def frame(self, index: int) -> Frame:
+        """One frame with whatever ground truth the scene has."""
+        return Frame(
+            index=index,
+            frame_id=self.frame_ids[index],
+            rgb=self.rgb[index],
+            depth=self.depth[index],
+            semantic=None if self.semantic is None else self.semantic[index],
+            instance=None if self.instance is None else self.instance[index],
+        )
 
     @property
     def num_frames(self) -> int:

@@ -21,3 +21,10 @@ def generate() -> None:
     from pvlff.generate import generate as stage
 
     _run("generate", stage)
+
+
+def precompute() -> None:
+    """pvlff-precompute: run the 2D teachers over a scene and cache their outputs."""
+    from pvlff.precompute import precompute as stage
+
+    _run("precompute", stage)

@@ -1,0 +1,173 @@
+"""The on-disk cache of 2D teacher outputs, one entry per (scene, teacher, settings).
+
+```
+<cache root>/<scene name>/<teacher name>-<key>/     key = hash of settings and scene fingerprint
+  meta.json            kind (features | masks), teacher, settings, scene fingerprint, frames,
+                       shapes; written last
+  frames/<id>.npy      features: float16 [h, w, C];  masks: uint8 [M, ceil(H*W/8)] packed bits
+```
+An entry is built in `<entry>.partial/`, one atomically written file per frame, and renamed
+into place once every frame is there: a folder without `.partial` is complete. An interrupted
+run leaves the partial folder, and the next run computes only the frames it lacks.
+Readers memory-map one frame at a time, so reading a frame never loads the others.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from data_modules.atomic import atomic_file
+from data_modules.scene import Scene
+
+KINDS = ("features", "masks")
+
+
+class CacheError(ValueError):
+    """A cache entry is missing, incomplete, or does not match what was asked for."""
+
+
+def scene_fingerprint(scene: Scene) -> str:
+    """A hash of what teachers see of a scene (names, sizes and pixels of every frame)."""
+    h = hashlib.sha1()
+    h.update(json.dumps([scene.name, list(scene.frame_ids), list(scene.rgb.shape)]).encode())
+    h.update(np.ascontiguousarray(scene.rgb).data)
+    if scene.semantic is not None:  # the simulated teachers read ground truth too
+        h.update(np.ascontiguousarray(scene.semantic).data)
+        h.update(np.ascontiguousarray(scene.instance).data)
+    return h.hexdigest()[:16]
+
+
+def entry_path(root: Path, scene_name: str, teacher: str, settings: dict, fingerprint: str) -> Path:
+    blob = json.dumps({"settings": settings, "scene": fingerprint}, sort_keys=True).encode()
+    return Path(root) / scene_name / f"{teacher}-{hashlib.sha1(blob).hexdigest()[:12]}"
+
+
+def _read_meta(path: Path) -> dict:
+    meta_path = path / "meta.json"
+    if not meta_path.is_file():
+        raise CacheError(f"{meta_path}: missing; not a teacher cache entry")
+    try:
+        return json.loads(meta_path.read_text())
+    except json.JSONDecodeError as e:
+        raise CacheError(f"{meta_path}: not valid JSON ({e})") from None
+
+
+def _matches(meta: dict, identity: dict) -> bool:
+    return all(meta.get(k) == v for k, v in identity.items())
+
+
+class CacheWriter:
+    """Builds one entry frame by frame; `finish()` makes it visible.
+
+    `identity` (kind, teacher, settings, scene fingerprint, frames) is what the entry is of;
+    `finish` adds what is learnt while computing (shapes)."""
+
+    def __init__(self, path: Path, identity: dict):
+        if identity["kind"] not in KINDS:
+            raise ValueError(f"cache kind must be one of {KINDS}, got {identity['kind']!r}")
+        self.path = Path(path)
+        self.partial = self.path.with_name(self.path.name + ".partial")
+        self.meta = identity
+        (self.partial / "frames").mkdir(parents=True, exist_ok=True)
+        started = self.partial / "meta.json"
+        if started.is_file() and not _matches(json.loads(started.read_text()), identity):
+            raise CacheError(f"{started}: an unfinished entry with other settings is in the way; delete {self.partial}")
+        with atomic_file(started) as tmp:
+            tmp.write_text(json.dumps(identity, indent=1))
+
+    def _frame_path(self, frame_id: str) -> Path:
+        return self.partial / "frames" / f"{frame_id}.npy"
+
+    def missing(self) -> list[int]:
+        """Indices of frames not written yet."""
+        return [i for i, f in enumerate(self.meta["frames"]) if not self._frame_path(f).is_file()]
+
+    def write(self, index: int, array: np.ndarray) -> None:
+        with atomic_file(self._frame_path(self.meta["frames"][index])) as tmp:
+            np.save(tmp, array)
+
+    def read(self, index: int) -> np.ndarray:
+        """A frame written by this or an interrupted earlier run."""
+        return np.load(self._frame_path(self.meta["frames"][index]), mmap_mode="r")
+
+    def finish(self, extra: dict) -> Path:
+        """Record `extra` in meta.json and move the complete entry into place."""
+        if self.missing():
+            raise CacheError(f"{self.partial}: {len(self.missing())} frames still missing")
+        with atomic_file(self.partial / "meta.json") as tmp:
+            tmp.write_text(json.dumps({**self.meta, **extra}, indent=1))
+        os.replace(self.partial, self.path)
+        return self.path
+
+
+def open_writer(path: Path, identity: dict) -> CacheWriter | None:
+    """A writer for a new or unfinished entry, or None if the entry is already complete."""
+    if Path(path).is_dir():
+        if not _matches(_read_meta(Path(path)), identity):
+            raise CacheError(f"{path}: holds an entry written by other settings; not overwriting it")
+        return None
+    return CacheWriter(path, identity)
+
+
+class _Entry:
+    def __init__(self, path: Path, kind: str):
+        self.path = Path(path)
+        if self.path.with_name(self.path.name + ".partial").is_dir() and not self.path.is_dir():
+            raise CacheError(f"{self.path}: unfinished (only {self.path.name}.partial exists); rerun pvlff-precompute")
+        self.meta = _read_meta(self.path)
+        if self.meta.get("kind") != kind:
+            raise CacheError(f"{self.path}: a {self.meta.get('kind')!r} entry, expected {kind!r}")
+        self.frames: list[str] = self.meta["frames"]
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def _load(self, index: int) -> np.ndarray:
+        path = self.path / "frames" / f"{self.frames[index]}.npy"
+        try:
+            return np.load(path, mmap_mode="r")
+        except (OSError, ValueError) as e:
+            raise CacheError(f"{path}: cannot be read ({e})") from None
+
+
+class FeatureCache(_Entry):
+    """Read a features entry: `frame(i)` is a read-only memory map [h, w, C] float16."""
+
+    def __init__(self, path: Path):
+        super().__init__(path, "features")
+        self.shape = tuple(self.meta["shape"])  # (h, w, C)
+
+    def frame(self, index: int) -> np.ndarray:
+        arr = self._load(index)
+        if arr.shape != self.shape or arr.dtype != np.float16:
+            raise CacheError(
+                f"{self.path}: frame {self.frames[index]} is {arr.dtype} {arr.shape}, expected float16 {self.shape}"
+            )
+        return arr
+
+
+class MaskCache(_Entry):
+    """Read a masks entry: `frame(i)` unpacks one frame's masks to [M, H, W] bool."""
+
+    def __init__(self, path: Path):
+        super().__init__(path, "masks")
+        self.image_size = tuple(self.meta["image_size"])  # (H, W)
+
+    def packed(self, index: int) -> np.ndarray:
+        """[M, ceil(H*W/8)] uint8 (memory-mapped)."""
+        return self._load(index)
+
+    def frame(self, index: int) -> np.ndarray:
+        h, w = self.image_size
+        packed = self._load(index)
+        return np.unpackbits(packed, axis=1, count=h * w).reshape(len(packed), h, w).astype(bool)
+
+
+def pack_masks(masks: np.ndarray) -> np.ndarray:
+    """[M, H, W] bool -> [M, ceil(H*W/8)] uint8."""
+    return np.packbits(masks.reshape(len(masks), -1), axis=1)

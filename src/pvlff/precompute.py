@@ -1,0 +1,106 @@
+"""The precompute stage: run the configured 2D teachers over every frame of a scene and cache
+their outputs (see data_modules.teacher_cache)."""
+
+from __future__ import annotations
+
+import logging
+import time
+from pathlib import Path
+
+import numpy as np
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+from tqdm import tqdm
+
+from data_modules.atomic import atomic_file
+from data_modules.scene import Scene
+from data_modules.teacher_cache import CacheError, entry_path, open_writer, pack_masks, scene_fingerprint
+from pvlff.teachers.preview import write_teacher_preview
+
+log = logging.getLogger(__name__)
+
+ROLES = {"vl": "features", "instance": "masks"}  # teacher config group -> cache kind
+
+
+def teacher_entry(cache_root: Path, scene: Scene, teacher_cfg: DictConfig, fingerprint: str) -> tuple[Path, dict]:
+    """Where a teacher's cache entry for a scene lives, and what identifies it."""
+    settings = OmegaConf.to_container(teacher_cfg, resolve=True)
+    identity = {
+        "teacher": teacher_cfg.name,
+        "settings": settings,
+        "scene": scene.name,
+        "scene_fingerprint": fingerprint,
+        "frames": list(scene.frame_ids),
+    }
+    return entry_path(cache_root, scene.name, teacher_cfg.name, settings, fingerprint), identity
+
+
+def _checked(kind: str, output: np.ndarray, teacher, scene: Scene, index: int) -> np.ndarray:
+    where = f"teacher {teacher.name!r} on frame {scene.frame_ids[index]} of {scene.name!r}"
+    if kind == "features":
+        if output.ndim != 3 or output.shape[2] != teacher.dim or not np.isfinite(output).all():
+            raise ValueError(f"{where}: expected finite features [h, w, {teacher.dim}], got {output.shape}")
+        return output.astype(np.float16)
+    if output.ndim != 3 or output.shape[1:] != scene.image_size or output.dtype != bool:
+        h, w = scene.image_size
+        raise ValueError(f"{where}: expected bool masks [M, {h}, {w}], got {output.dtype} {output.shape}")
+    return pack_masks(output)
+
+
+def run_teacher(kind: str, teacher_cfg: DictConfig, scene: Scene, cfg: DictConfig, fingerprint: str) -> Path:
+    """Compute the frames a teacher's entry lacks, then finish the entry with its picture."""
+    path, identity = teacher_entry(Path(cfg.cache_root), scene, teacher_cfg, fingerprint)
+    writer = open_writer(path, {"kind": kind, **identity})
+    if writer is None:
+        log.info("%s: up to date (%s)", teacher_cfg.name, path)
+        return path
+    todo = writer.missing()
+    if len(todo) < scene.num_frames:
+        log.info(
+            "%s: resuming, %d of %d frames already done",
+            teacher_cfg.name,
+            scene.num_frames - len(todo),
+            scene.num_frames,
+        )
+    teacher = instantiate(teacher_cfg)
+    teacher.prepare(scene)
+    start = time.perf_counter()
+    for i in tqdm(todo, desc=f"{teacher.name} ({kind})", unit="frame", disable=not cfg.progress):
+        writer.write(i, _checked(kind, teacher(scene.frame(i)), teacher, scene, i))
+    seconds = time.perf_counter() - start
+
+    first = writer.read(0)
+    if kind == "features":
+        extra = {"shape": list(first.shape), "dtype": "float16", "has_text": teacher.has_text}
+    else:
+        counts = [len(writer.read(i)) for i in range(scene.num_frames)]
+        extra = {"image_size": list(scene.image_size), "masks_per_frame": counts}
+    shown = np.linspace(0, scene.num_frames - 1, min(cfg.preview_frames, scene.num_frames)).round().astype(int)
+    outputs = {int(i): _unpacked(kind, writer.read(i), scene) for i in shown}
+    with atomic_file(writer.partial / "preview.png") as tmp:
+        write_teacher_preview(scene, kind, outputs, teacher, tmp)
+    path = writer.finish({**extra, "seconds_per_frame": seconds / max(len(todo), 1)})
+    log.info("%s: wrote %s (%.3f s per frame)", teacher.name, path, seconds / max(len(todo), 1))
+    return path
+
+
+def _unpacked(kind: str, stored: np.ndarray, scene: Scene) -> np.ndarray:
+    if kind == "features":
+        return np.asarray(stored, dtype=np.float32)
+    h, w = scene.image_size
+    return np.unpackbits(stored, axis=1, count=h * w).reshape(len(stored), h, w).astype(bool)
+
+
+def precompute(cfg: DictConfig) -> dict[str, Path]:
+    """Run every configured teacher (`teacher.vl`, `teacher.instance`) over the scene of
+    `cfg.data`; returns the cache entry of each."""
+    scene = instantiate(cfg.data.reader)
+    fingerprint = scene_fingerprint(scene)
+    entries = {}
+    for role, kind in ROLES.items():
+        teacher_cfg = cfg.teacher.get(role)
+        if teacher_cfg is not None:
+            entries[role] = run_teacher(kind, teacher_cfg, scene, cfg, fingerprint)
+    if not entries:
+        raise CacheError("no teacher configured: set teacher/vl=... and/or teacher/instance=...")
+    return entries

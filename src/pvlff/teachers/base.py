@@ -1,0 +1,80 @@
+"""What a teacher is: a dense feature teacher (optionally with a text side) or an instance
+mask teacher. Teachers are built from `conf/teacher/{vl,instance}/*.yaml`."""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from data_modules.scene import Frame, Scene
+
+
+class NoTextEncoderError(RuntimeError):
+    """A semantic (text) query on a teacher that has no text side."""
+
+
+class FeatureTeacher(ABC):
+    """Maps an RGB frame [H, W, 3] to dense features [h, w, C] at the teacher's own resolution."""
+
+    name: str
+
+    @property
+    @abstractmethod
+    def dim(self) -> int:
+        """C, the feature width."""
+
+    @property
+    @abstractmethod
+    def has_text(self) -> bool:
+        """Whether `encode_text` maps prompts into the feature space."""
+
+    def prepare(self, scene: Scene) -> None:  # noqa: B027 - most teachers need nothing of the scene
+        """Called once per scene before any frame."""
+
+    @abstractmethod
+    def __call__(self, frame: Frame) -> np.ndarray:
+        """[h, w, C] float32 features of one frame."""
+
+    def encode_text(self, prompts: list[str]) -> np.ndarray:
+        """[P, C] float32 L2-normalised prompt embeddings in the feature space."""
+        raise NoTextEncoderError(
+            f"teacher {self.name!r} has no text side: semantic (prompt) queries need a vision-language "
+            "teacher such as teacher/vl=simulated_lseg, openclip or lseg"
+        )
+
+
+class InstanceTeacher(ABC):
+    """Maps an RGB frame to class-agnostic binary masks [M, H, W], overlapping and nested
+    allowed, as many as the teacher finds."""
+
+    name: str
+
+    def prepare(self, scene: Scene) -> None:  # noqa: B027
+        """Called once per scene before any frame."""
+
+    @abstractmethod
+    def __call__(self, frame: Frame) -> np.ndarray:
+        """[M, H, W] bool masks of one frame."""
+
+
+def filter_masks(masks: np.ndarray, min_area: int, max_iou: float) -> np.ndarray:
+    """Keep masks larger than `min_area` pixels, dropping any whose IoU with an already kept
+    mask exceeds `max_iou`, in the given order; nested masks are kept (they make the hierarchy).
+
+    masks: [M, H, W] bool. Returns [K, H, W] bool, K <= M.
+    """
+    flat = masks.reshape(len(masks), -1)
+    areas = flat.sum(axis=1)
+    big = np.flatnonzero(areas > min_area)
+    if len(big) == 0:
+        return masks[:0]
+    f = flat[big].astype(np.float32)
+    inter = f @ f.T  # [m, m] pixel counts of pairwise intersections
+    union = areas[big][:, None] + areas[big][None, :] - inter
+    iou = inter / np.maximum(union, 1)
+    kept: list[int] = []
+    for i in range(len(big)):
+        if not kept or iou[i, kept].max() <= max_iou:
+            kept.append(i)
+    return masks[big[kept]]
