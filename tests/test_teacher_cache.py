@@ -1,0 +1,157 @@
+"""pvlff-precompute and the teacher cache: layout, reuse, resumption after a kill, lazy reads."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+from hydra.utils import instantiate
+
+from conftest import compose_config
+from data_modules.teacher_cache import CacheError, CacheWriter, FeatureCache, MaskCache, open_writer
+from pvlff.precompute import precompute
+
+CLI = Path(sys.executable).parent / "pvlff-precompute"
+
+
+def _cfg(scene_dir: Path, cache_root: Path, extra: list[str] = ()):
+    return compose_config(
+        "precompute",
+        [f"data.reader.path={scene_dir}", f"cache_root={cache_root}", "progress=false", "preview_frames=2", *extra],
+    )
+
+
+@pytest.fixture(scope="module")
+def entries(small_scene_dir, tmp_path_factory):
+    root = tmp_path_factory.mktemp("cache")
+    return root, precompute(_cfg(small_scene_dir, root))
+
+
+def test_both_offline_teachers_are_cached_with_pictures(entries, small_scene):
+    _, found = entries
+    features, masks = FeatureCache(found["vl"]), MaskCache(found["instance"])
+    assert len(features) == len(masks) == small_scene.num_frames
+    assert features.shape == (9, 12, 384) and features.meta["has_text"]
+    f = features.frame(0)
+    assert isinstance(f, np.memmap) and f.dtype == np.float16 and not f.flags.writeable
+    m = masks.frame(0)
+    assert m.dtype == bool and m.shape[1:] == small_scene.image_size and len(m) == masks.meta["masks_per_frame"][0]
+    for entry in found.values():
+        picture = cv2.imread(str(entry / "preview.png"))
+        assert picture is not None and picture.std() > 10
+
+
+def test_cached_outputs_equal_the_teachers_own(entries, small_scene_dir, small_scene):
+    root, found = entries
+    cfg = _cfg(small_scene_dir, root)
+    lseg, seg = instantiate(cfg.teacher.vl), instantiate(cfg.teacher.instance)
+    lseg.prepare(small_scene)
+    np.testing.assert_allclose(
+        FeatureCache(found["vl"]).frame(4), lseg(small_scene.frame(4)).astype(np.float16), rtol=0, atol=0
+    )
+    np.testing.assert_array_equal(MaskCache(found["instance"]).frame(7), seg(small_scene.frame(7)))
+
+
+def test_rerun_with_the_same_settings_does_nothing(entries, small_scene_dir):
+    root, found = entries
+    stamps = {k: (p / "meta.json").stat().st_mtime_ns for k, p in found.items()}
+    again = precompute(_cfg(small_scene_dir, root))
+    assert again == found
+    assert {k: (p / "meta.json").stat().st_mtime_ns for k, p in again.items()} == stamps
+
+
+def test_other_settings_make_a_new_entry_and_keep_the_old(entries, small_scene_dir):
+    root, found = entries
+    other = precompute(_cfg(small_scene_dir, root, ["teacher.vl.noise_std=0.05", "~teacher/instance"]))
+    assert set(other) == {"vl"} and other["vl"] != found["vl"]
+    assert FeatureCache(found["vl"]).meta["settings"]["noise_std"] == 0.02
+    assert FeatureCache(other["vl"]).meta["settings"]["noise_std"] == 0.05
+
+
+def test_reading_one_frame_opens_only_that_frame(entries, monkeypatch):
+    _, found = entries
+    cache = FeatureCache(found["vl"])
+    opened = []
+    real_load = np.load
+    monkeypatch.setattr(np, "load", lambda path, **kw: opened.append(Path(path).name) or real_load(path, **kw))
+    cache.frame(5)
+    assert opened == [f"{cache.frames[5]}.npy"]
+
+
+def test_an_entry_with_other_settings_at_the_same_place_is_not_overwritten(entries):
+    _, found = entries
+    meta = json.loads((found["vl"] / "meta.json").read_text())
+    with pytest.raises(CacheError, match="written by other settings; not overwriting"):
+        open_writer(found["vl"], {**{k: meta[k] for k in ("kind", "teacher", "scene")}, "settings": {"x": 1}})
+    with pytest.raises(CacheError, match="a 'features' entry, expected 'masks'"):
+        MaskCache(found["vl"])
+
+
+def test_an_unfinished_entry_does_not_look_complete(tmp_path):
+    writer = CacheWriter(tmp_path / "t-1", {"kind": "features", "teacher": "t", "frames": ["a", "b"]})
+    writer.write(0, np.zeros((2, 2, 3), np.float16))
+    with pytest.raises(CacheError, match="unfinished"):
+        FeatureCache(tmp_path / "t-1")
+    with pytest.raises(CacheError, match="1 frames still missing"):
+        writer.finish({})
+    assert writer.missing() == [1]
+    with pytest.raises(CacheError, match="unfinished entry with other settings"):
+        CacheWriter(tmp_path / "t-1", {"kind": "features", "teacher": "t", "frames": ["a", "c"]})
+
+
+def test_a_teacher_returning_the_wrong_shape_is_named_and_leaves_no_entry(small_scene_dir, tmp_path):
+    cfg = _cfg(
+        small_scene_dir,
+        tmp_path,
+        ["teacher/vl=random_conv", "teacher.vl._target_=teacher_doubles.WrongWidthFeatures", "~teacher/instance"],
+    )
+    with pytest.raises(
+        ValueError, match=r"teacher 'random_conv' on frame 000000 .* expected finite features \[h, w, 64\]"
+    ):
+        precompute(cfg)
+    assert [p.name.endswith(".partial") for p in (tmp_path / "room-s0").iterdir()] == [True]
+
+
+def test_precompute_survives_a_kill_and_resumes(small_scene_dir, small_scene, tmp_path):
+    args = [
+        f"data.reader.path={small_scene_dir}",
+        f"cache_root={tmp_path}",
+        "~teacher/vl",
+        "teacher.instance._target_=teacher_doubles.SlowSegmenter",
+        "+teacher.instance.delay=0.25",
+        "progress=false",
+    ]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent), "PVLFF_OUTPUTS": str(tmp_path / "outputs")}
+    proc = subprocess.Popen([str(CLI), *args], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    partial_frames = None
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        found = list(tmp_path.glob("room-s0/*.partial/frames/*.npy"))
+        if len(found) >= 3:
+            partial_frames = found[0].parent
+            break
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert partial_frames is not None, "precompute never started writing frames"
+    done_before = len(list(partial_frames.glob("*.npy")))
+    assert 3 <= done_before < small_scene.num_frames
+    entry = partial_frames.parent.with_name(partial_frames.parent.name.removesuffix(".partial"))
+    with pytest.raises(CacheError, match="unfinished"):
+        MaskCache(entry)
+
+    result = subprocess.run([str(CLI), *args], env=env, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert f"resuming, {done_before} of {small_scene.num_frames} frames already done" in result.stdout
+    masks = MaskCache(entry)
+    seg = instantiate(compose_config("precompute", []).teacher.instance)
+    for i in range(small_scene.num_frames):
+        np.testing.assert_array_equal(masks.frame(i), seg(small_scene.frame(i)))
