@@ -3,27 +3,45 @@ PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
+TORCH ?= torch==2.13.0
 EXTRAS ?= dev,tensorboard,wandb,joblib,slurm
+# The real teachers (SAM, OpenCLIP, DINO) need torchvision, which does not import beside the
+# CPU torch 2.13.0 wheel; their tests run in a second environment on torch 2.14.1.
+REAL_VENV ?= .venv-real
+REAL_STAMP := $(REAL_VENV)/.installed
+REAL_TORCH ?= torch==2.14.1 torchvision==0.29.1
 
-.PHONY: install demo test test-fast lint
+.PHONY: install demo test test-fast test-real-backends
 
 $(STAMP): pyproject.toml
 	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet $(TORCH)
 	$(BIN)/python -m pip install --quiet -e '.[$(EXTRAS)]'
 	touch $(STAMP)
+
+$(REAL_STAMP): pyproject.toml
+	$(PYTHON) -m venv $(REAL_VENV)
+	$(REAL_VENV)/bin/python -m pip install --quiet $(REAL_TORCH)
+	$(REAL_VENV)/bin/python -m pip install --quiet -e '.[dev,sam,clip,dino]'
+	touch $(REAL_STAMP)
 
 install: $(STAMP)
 
 # The main job on the built-in scene.
 demo: $(STAMP)
 	$(BIN)/pvlff-generate
+	$(BIN)/pvlff-precompute
 
-# Lint and the whole suite, slow end-to-end tests included (what CI runs).
-test: $(STAMP)
+# Lint and the whole suite, slow end-to-end tests and the real teachers included (what CI runs).
+test: $(STAMP) $(REAL_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest -m "slow or not slow"
+	$(REAL_VENV)/bin/pytest -m "slow or not slow" tests/test_real_backends.py
 
 # The fast tests only.
 test-fast: $(STAMP)
 	$(BIN)/pytest
+
+test-real-backends: $(REAL_STAMP)
+	$(REAL_VENV)/bin/pytest tests/test_real_backends.py
