@@ -23,3 +23,11 @@ class WrongWidthFeatures(RandomConvFeatures):
 
     def __call__(self, frame):
         return super().__call__(frame)[..., :10]
+
+
+class ShrinkingFeatures(RandomConvFeatures):
+    """Features whose size changes from frame 2 on, as if the frames had differing sizes."""
+
+    def __call__(self, frame):
+        out = super().__call__(frame)
+        return out[:-1] if frame.index >= 2 else out

@@ -78,6 +78,12 @@ def test_image_of_the_wrong_size_is_named(scene_copy):
         read_scene(scene_copy)
 
 
+def test_unreadable_image_is_named(scene_copy):
+    (scene_copy / "rgb" / "000006.png").write_bytes(b"not a png at all")
+    with pytest.raises(SceneFormatError, match=r"rgb/000006\.png: cannot be decoded"):
+        read_scene(scene_copy)
+
+
 def test_depth_in_the_wrong_dtype_is_named(scene_copy):
     path = scene_copy / "depth" / "000001.npy"
     np.save(path, (np.load(path) * 1000).astype(np.uint16))

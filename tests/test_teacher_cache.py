@@ -120,6 +120,12 @@ def test_a_teacher_returning_the_wrong_shape_is_named_and_leaves_no_entry(small_
     assert [p.name.endswith(".partial") for p in (tmp_path / "room-s0").iterdir()] == [True]
 
 
+def test_features_of_differing_sizes_are_refused(small_scene_dir, tmp_path):
+    overrides = ["teacher/vl=random_conv", "teacher.vl._target_=teacher_doubles.ShrinkingFeatures", "~teacher/instance"]
+    with pytest.raises(ValueError, match=r"differing sizes .* frames \['000002'"):
+        precompute(_cfg(small_scene_dir, tmp_path, overrides))
+
+
 def test_precompute_survives_a_kill_and_resumes(small_scene_dir, small_scene, tmp_path):
     args = [
         f"data.reader.path={small_scene_dir}",

@@ -71,6 +71,12 @@ def run_teacher(kind: str, teacher_cfg: DictConfig, scene: Scene, cfg: DictConfi
 
     first = writer.read(0)
     if kind == "features":
+        odd = [scene.frame_ids[i] for i in range(scene.num_frames) if writer.read(i).shape != first.shape]
+        if odd:
+            raise ValueError(
+                f"teacher {teacher.name!r} gave features of differing sizes on {scene.name!r}: frames {odd[:5]} "
+                f"differ from {first.shape} of frame {scene.frame_ids[0]} (frames of differing sizes?)"
+            )
         extra = {"shape": list(first.shape), "dtype": "float16", "has_text": teacher.has_text}
     else:
         counts = [len(writer.read(i)) for i in range(scene.num_frames)]
