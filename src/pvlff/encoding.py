@@ -1,0 +1,158 @@
+"""Encodings of 3D points normalised to [0, 1]^3: a multiresolution hash grid, a low-frequency
+positional encoding, and their concatenation (the paper's hybrid hash encoding, HHE).
+
+The hash grid is written for CPU speed: one table for all levels (level-major, each level at
+its own offset), all corner indices and trilinear weights computed in one vectorised pass,
+one gather, and a hand-written backward that scatters gradients with a single `index_add_`
+instead of autograd's per-corner gathers (about 3x faster on two cores, see benchmarks/).
+Gradients flow to the table, not to the input points (poses are not optimised).
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+_PRIMES = (1, 2654435761, 805459861)
+
+
+def level_resolutions(levels: int, base_resolution: int, finest_resolution: int) -> list[int]:
+    """Grid resolution of each level, growing geometrically from base to finest."""
+    if levels == 1:
+        return [base_resolution]
+    growth = math.exp((math.log(finest_resolution) - math.log(base_resolution)) / (levels - 1))
+    return [int(math.floor(base_resolution * growth**level)) for level in range(levels)]
+
+
+class _GatherInterpolate(torch.autograd.Function):
+    """out[p, l] = sum_c w[p, l, c] * table[idx[p, l, c]], with a scatter-add backward."""
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor, idx: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+        # table [E, F], idx [P, L, 8] int64, w [P, L, 8] -> [P, L, F]
+        feats = table.index_select(0, idx.reshape(-1)).view(*idx.shape, table.shape[1])
+        ctx.save_for_backward(idx, w)
+        ctx.table_shape = table.shape
+        return torch.einsum("plcf,plc->plf", feats, w)  # faster here than a product and a sum over c
+
+    @staticmethod
+    def backward(ctx, grad_out: torch.Tensor):
+        idx, w = ctx.saved_tensors
+        e, f = ctx.table_shape
+        grad = grad_out.unsqueeze(2) * w.unsqueeze(-1)  # [P, L, 8, F]
+        # one flat scatter over table entries x features; int64 indices (int32 ones take a slow path)
+        flat = (idx.reshape(-1, 1) * f + torch.arange(f, device=idx.device)).reshape(-1)
+        grad_table = torch.zeros(e * f, dtype=grad_out.dtype, device=grad_out.device)
+        grad_table.scatter_add_(0, flat, grad.reshape(-1))
+        return grad_table.view(e, f), None, None
+
+
+def _outer(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, op) -> torch.Tensor:
+    """[P, L, 8] combinations op(op(a_i, b_j), c_k) of three [P, L, 2] per-axis terms, corner
+    order i + 2j + 4k (x fastest)."""
+    ab = op(a.unsqueeze(2), b.unsqueeze(3))  # [P, L, 2 (y), 2 (x)]
+    return op(ab.unsqueeze(2), c.unsqueeze(-1).unsqueeze(-1)).flatten(2)  # [P, L, 2 (z), 2, 2]
+
+
+class HashGridEncoding(nn.Module):
+    """Multiresolution hash grid: [P, 3] points in [0, 1]^3 -> [P, levels * features_per_level].
+
+    A level whose grid fits its table is indexed densely (no collisions); finer levels hash
+    their corners with the primes of instant-ngp into 2^log2_table_size entries. Indices and
+    trilinear weights are built per axis and combined by broadcasting (no [P, L, 8, 3] tensor),
+    in int32 arithmetic (hash products wrap as in instant-ngp's uint32; only the low bits are kept).
+    """
+
+    def __init__(
+        self,
+        levels: int,
+        features_per_level: int,
+        log2_table_size: int,
+        base_resolution: int,
+        finest_resolution: int,
+        init_scale: float,
+    ):
+        super().__init__()
+        self.resolutions = level_resolutions(levels, base_resolution, finest_resolution)
+        table_size = 2**log2_table_size
+        sizes = [min(table_size, (r + 1) ** 3) for r in self.resolutions]
+        dense = [(r + 1) ** 3 <= table_size for r in self.resolutions]
+        if dense != sorted(dense, reverse=True):
+            raise ValueError("level resolutions must grow, so that dense levels come first")
+        self.dense_levels = sum(dense)
+        offsets = [0]
+        for size in sizes[:-1]:
+            offsets.append(offsets[-1] + size)
+        self.register_buffer("_offsets", torch.tensor(offsets, dtype=torch.int32), persistent=False)
+        self.register_buffer("_res", torch.tensor(self.resolutions, dtype=torch.float32), persistent=False)
+        self.register_buffer(
+            "_stride", torch.tensor([r + 1 for r in self.resolutions], dtype=torch.int32), persistent=False
+        )
+        self.register_buffer(
+            "_primes",
+            torch.tensor([p - 2**32 if p >= 2**31 else p for p in _PRIMES], dtype=torch.int32),
+            persistent=False,
+        )
+        self.hash_mask = table_size - 1
+        self.table = nn.Parameter(torch.empty(sum(sizes), features_per_level).uniform_(-init_scale, init_scale))
+        self.levels, self.features_per_level = levels, features_per_level
+
+    @property
+    def out_dim(self) -> int:
+        return self.levels * self.features_per_level
+
+    def indices_and_weights(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Table rows [P, L, 8] (int64) and trilinear weights [P, L, 8] of points x [P, 3]."""
+        pos = x.clamp(0.0, 1.0).unsqueeze(1) * (self._res - 1).to(x.dtype).view(1, -1, 1)  # [P, L, 3]
+        cell = pos.floor()
+        frac = pos - cell
+        base = cell.to(torch.int32)
+        lo_hi = torch.stack([base, base + 1], dim=-1)  # [P, L, 3, 2] per-axis corner coordinates
+        weights = torch.stack([1 - frac, frac], dim=-1)  # [P, L, 3, 2]
+        w = _outer(weights[:, :, 0], weights[:, :, 1], weights[:, :, 2], torch.mul)
+        d = self.dense_levels
+        s = self._stride[:d].view(1, -1, 1)
+        dense = _outer(lo_hi[:, :d, 0], lo_hi[:, :d, 1] * s, lo_hi[:, :d, 2] * (s * s), torch.add)
+        p = self._primes
+        hashed = _outer(lo_hi[:, d:, 0] * p[0], lo_hi[:, d:, 1] * p[1], lo_hi[:, d:, 2] * p[2], torch.bitwise_xor)
+        idx = torch.cat([dense, hashed & self.hash_mask], dim=1) + self._offsets.view(1, -1, 1)
+        return idx.long(), w
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        idx, w = self.indices_and_weights(x)
+        return _GatherInterpolate.apply(self.table, idx, w.to(self.table.dtype)).reshape(len(x), self.out_dim)
+
+
+class FrequencyEncoding(nn.Module):
+    """[P, 3] points in [0, 1]^3 -> [P, 3 * 2 * frequencies]: sin and cos of 2^k * pi * x."""
+
+    def __init__(self, frequencies: int):
+        super().__init__()
+        self.register_buffer(
+            "_scales", math.pi * 2.0 ** torch.arange(frequencies, dtype=torch.float32), persistent=False
+        )
+
+    @property
+    def out_dim(self) -> int:
+        return 3 * 2 * len(self._scales)
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        angles = (x.unsqueeze(-1) * self._scales).reshape(len(x), -1)
+        return torch.cat([torch.sin(angles), torch.cos(angles)], dim=-1)
+
+
+class HybridHashEncoding(nn.Module):
+    """The paper's HHE: hash grid features next to a low-frequency positional encoding."""
+
+    def __init__(self, grid: HashGridEncoding, frequency: FrequencyEncoding):
+        super().__init__()
+        self.grid, self.frequency = grid, frequency
+
+    @property
+    def out_dim(self) -> int:
+        return self.grid.out_dim + self.frequency.out_dim
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.grid(x), self.frequency(x)], dim=-1)
