@@ -1,0 +1,69 @@
+"""An occupancy grid over the scene cube that tells where density is, so that the few samples a
+ray can afford on a CPU go where the surfaces are.
+
+The grid keeps an exponential moving average of the field's density at random points of each
+cell (refreshed every few steps, as instant-ngp does). A ray is sampled by evaluating the grid
+(cheap: a lookup, not the network) at many uniform points, turning the opacity this implies
+into a PDF, and drawing a fixed number of samples from it, plus a few uniform ones that keep
+exploring: dense [R, S] tensors, no packed samples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import nn
+
+from pvlff.rendering import render_weights, sample_pdf, stratified_bins
+
+
+class OccupancyGrid(nn.Module):
+    def __init__(self, resolution: int, decay: float, points_per_cell: int):
+        super().__init__()
+        self.resolution, self.decay, self.points_per_cell = resolution, decay, points_per_cell
+        self.register_buffer("density", torch.zeros(resolution, resolution, resolution))
+        self.register_buffer("updates", torch.zeros((), dtype=torch.long))
+
+    @torch.no_grad()
+    def update(self, density_fn: Callable[[torch.Tensor], torch.Tensor]) -> None:
+        """Refresh every cell with the density at random points inside it; density_fn maps
+        normalised points [P, 3] in [0, 1]^3 to densities [P]."""
+        r = self.resolution
+        cells = torch.stack(torch.meshgrid(*[torch.arange(r)] * 3, indexing="ij"), -1).reshape(-1, 3)
+        cells = cells.repeat_interleave(self.points_per_cell, 0).to(self.density)
+        points = (cells + torch.rand_like(cells)) / r
+        new = density_fn(points).reshape(-1, self.points_per_cell).amax(1).reshape(r, r, r)
+        decay = self.decay if self.updates > 0 else 0.0
+        self.density.copy_(torch.maximum(self.density * decay, new))
+        self.updates += 1
+
+    def lookup(self, points: torch.Tensor) -> torch.Tensor:
+        """Grid density at normalised points [..., 3] (nearest cell)."""
+        idx = (points.clamp(0, 1 - 1e-6) * self.resolution).long()
+        return self.density[idx[..., 0], idx[..., 1], idx[..., 2]]
+
+    @torch.no_grad()
+    def sample(
+        self,
+        origins: torch.Tensor,
+        dirs: torch.Tensor,
+        near: torch.Tensor,
+        far: torch.Tensor,
+        to_unit: Callable[[torch.Tensor], torch.Tensor],
+        probes: int,
+        samples: int,
+        uniform: int,
+        jitter: bool,
+    ) -> torch.Tensor:
+        """[R, samples + uniform + 1] sorted bin edges: `samples` drawn from the grid's opacity
+        along each ray, `uniform` spread evenly, so empty-looking space is still visited."""
+        probe_edges = stratified_bins(near, far, probes, jitter=False)
+        mid = 0.5 * (probe_edges[:, 1:] + probe_edges[:, :-1])
+        pts = origins[:, None] + mid[..., None] * dirs[:, None]
+        sigma = self.lookup(to_unit(pts))
+        weights = render_weights(sigma, probe_edges, dirs.norm(dim=-1))
+        drawn = sample_pdf(probe_edges, weights, samples, jitter)
+        even = stratified_bins(near, far, uniform + 1, jitter)  # its `uniform` inner edges
+        edges, _ = torch.sort(torch.cat([drawn, even[:, 1:-1]], dim=1), dim=1)
+        return edges
