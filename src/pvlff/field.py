@@ -1,0 +1,131 @@
+"""The panoptic feature field: a reconstruction branch (HHE_1 -> density, geometric feature F_G,
+colour) and feature heads for semantics F_S and instances F_I.
+
+The ablation switches are the columns of the paper's Table III:
+- feature_hhe: a second HHE (HHE_2) for the feature heads exists;
+- feature_decoupling: F_S is decoded from F_G of HHE_1 and F_I from HHE_2, instead of both
+  heads sharing one trunk (HHE_2 with feature_hhe, else HHE_1's F_G);
+- instance_feature: the instance head exists;
+- semantic_dim = 0: no semantic teacher, no semantic head.
+(Slow-center is a loss switch, in pvlff.losses.)
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+from pvlff.encoding import HybridHashEncoding
+
+
+class _TruncExp(torch.autograd.Function):
+    """exp(x) whose gradient is clamped, so early huge densities do not blow up training."""
+
+    @staticmethod
+    def forward(ctx, x):
+        ctx.save_for_backward(x)
+        return torch.exp(x.clamp(max=15.0))
+
+    @staticmethod
+    def backward(ctx, grad):
+        (x,) = ctx.saved_tensors
+        return grad * torch.exp(x.clamp(-15.0, 15.0))
+
+
+def trunc_exp(x: torch.Tensor) -> torch.Tensor:
+    return _TruncExp.apply(x)
+
+
+def mlp(in_dim: int, width: int, hidden_layers: int, out_dim: int) -> nn.Sequential:
+    """`hidden_layers` ReLU layers of `width`, then a linear output layer."""
+    layers: list[nn.Module] = []
+    dim = in_dim
+    for _ in range(hidden_layers):
+        layers += [nn.Linear(dim, width), nn.ReLU(inplace=True)]
+        dim = width
+    layers.append(nn.Linear(dim, out_dim))
+    return nn.Sequential(*layers)
+
+
+def spherical_harmonics(d: torch.Tensor) -> torch.Tensor:
+    """Real spherical harmonics of degrees 0-3 (16 coefficients) of unit directions d [N, 3]."""
+    x, y, z = d.unbind(-1)
+    xx, yy, zz = x * x, y * y, z * z
+    return torch.stack(
+        [
+            torch.full_like(x, 0.28209479177387814),
+            -0.48860251190291987 * y,
+            0.48860251190291987 * z,
+            -0.48860251190291987 * x,
+            1.0925484305920792 * x * y,
+            -1.0925484305920792 * y * z,
+            0.94617469575755997 * zz - 0.31539156525251999,
+            -1.0925484305920792 * x * z,
+            0.54627421529603959 * (xx - yy),
+            0.59004358992664352 * y * (-3.0 * xx + yy),
+            2.8906114426405538 * x * y * z,
+            0.45704579946446572 * y * (1.0 - 5.0 * zz),
+            0.3731763325901154 * z * (5.0 * zz - 3.0),
+            0.45704579946446572 * x * (1.0 - 5.0 * zz),
+            1.4453057213202769 * z * (xx - yy),
+            0.59004358992664352 * x * (-xx + 3.0 * yy),
+        ],
+        dim=-1,
+    )
+
+
+class PanopticField(nn.Module):
+    def __init__(
+        self,
+        hhe_1: HybridHashEncoding,
+        hhe_2: HybridHashEncoding | None,
+        geo_feat_dim: int,
+        density_mlp: dict,
+        color_mlp: dict,
+        semantic_dim: int,
+        semantic_mlp: dict,
+        instance_dim: int,
+        instance_mlp: dict,
+        feature_decoupling: bool,
+    ):
+        super().__init__()
+        self.feature_hhe = hhe_2 is not None
+        if feature_decoupling and not self.feature_hhe:
+            raise ValueError("feature_decoupling needs feature_hhe: F_I is decoded from the second HHE")
+        self.feature_decoupling = feature_decoupling
+        self.hhe_1, self.hhe_2 = hhe_1, hhe_2
+        self.density = mlp(hhe_1.out_dim, density_mlp["width"], density_mlp["hidden_layers"], 1 + geo_feat_dim)
+        self.color = mlp(16 + geo_feat_dim, color_mlp["width"], color_mlp["hidden_layers"], 3)
+        # the trunk the feature heads share: HHE_2's encoding, or F_G without a feature HHE
+        feature_trunk = hhe_2.out_dim if self.feature_hhe else geo_feat_dim
+        self.semantic_on_trunk = self.feature_hhe and not feature_decoupling
+        self.semantic_in_dim = feature_trunk if self.semantic_on_trunk else geo_feat_dim
+        self.semantic = (
+            mlp(self.semantic_in_dim, semantic_mlp["width"], semantic_mlp["hidden_layers"], semantic_dim)
+            if semantic_dim > 0
+            else None
+        )
+        self.instance = (
+            mlp(feature_trunk, instance_mlp["width"], instance_mlp["hidden_layers"], instance_dim)
+            if instance_dim > 0
+            else None
+        )
+        self.semantic_dim, self.instance_dim = semantic_dim, instance_dim
+
+    def geometry(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Density [N] and geometric feature F_G [N, G] at normalised points x [N, 3]."""
+        h = self.density(self.hhe_1(x))
+        return trunc_exp(h[:, 0] - 1.0), h[:, 1:]
+
+    def forward(self, x: torch.Tensor, dirs: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Per-sample outputs at normalised points x [N, 3] seen along unit directions dirs [N, 3]:
+        sigma [N], rgb [N, 3], semantic_in [N, semantic_in_dim] (what the semantic head decodes,
+        per sample or after compositing), instance [N, instance_dim] (unnormalised)."""
+        sigma, geo = self.geometry(x)
+        out = {"sigma": sigma, "rgb": torch.sigmoid(self.color(torch.cat([spherical_harmonics(dirs), geo], -1)))}
+        trunk = self.hhe_2(x) if self.feature_hhe else geo
+        if self.semantic is not None:
+            out["semantic_in"] = trunk if self.semantic_on_trunk else geo
+        if self.instance is not None:
+            out["instance"] = self.instance(trunk)
+        return out
