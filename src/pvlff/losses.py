@@ -1,0 +1,42 @@
+"""The training losses of PVLFF (weights and temperature live in conf/)."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+
+
+def rgb_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Mean squared error of colours [R, 3]."""
+    return F.mse_loss(pred, target)
+
+
+def depth_loss(pred: torch.Tensor, target: torch.Tensor, min_depth: float) -> torch.Tensor:
+    """L1 of planar depths [R] over rays whose ground-truth depth exceeds `min_depth` (0 = invalid
+    and NaN are skipped); 0 when no ray is valid."""
+    valid = target > min_depth  # False for NaN too
+    if not valid.any():
+        return pred.sum() * 0.0
+    return (pred[valid] - target[valid]).abs().mean()
+
+
+def semantic_loss(pred: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
+    """L1 between rendered semantic features and the raw teacher features [R, C], divided by C."""
+    return (pred - teacher).abs().sum(-1).mean() / pred.shape[-1]
+
+
+def contrastive_loss(groups: torch.Tensor, temperature: float) -> torch.Tensor:
+    """InfoNCE over groups [G, 2 + K, D] of (anchor, positive, K negatives) instance features:
+    cross-entropy of [cos(a, p), cos(a, n_1..K)] / temperature with the positive as target.
+    Positives and negatives are detached: only the anchors are pulled and pushed."""
+    groups = F.normalize(groups, dim=-1)
+    anchor, others = groups[:, 0], groups[:, 1:].detach()
+    logits = torch.einsum("gd,gkd->gk", anchor, others) / temperature
+    return F.cross_entropy(logits, torch.zeros(len(groups), dtype=torch.long, device=groups.device))
+
+
+def slow_center_loss(anchor: torch.Tensor, centre: torch.Tensor) -> torch.Tensor:
+    """L1(anchor, centre) + (1 - cos(anchor, centre)) for normalised anchors [G, D] and their
+    masks' slow centres [G, D] (detached)."""
+    anchor, centre = F.normalize(anchor, dim=-1), F.normalize(centre, dim=-1).detach()
+    return (anchor - centre).abs().sum(-1).mean() + (1.0 - (anchor * centre).sum(-1)).mean()

@@ -1,0 +1,72 @@
+"""Losses on hand-built inputs; the EMA copy and the slow mask centres."""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from pvlff.losses import contrastive_loss, depth_loss, rgb_loss, semantic_loss, slow_center_loss
+from pvlff.slow_center import EmaCopy, MaskCentres
+
+
+def test_contrastive_loss_by_hand():
+    a = torch.tensor([1.0, 0.0])
+    p = torch.tensor([1.0, 0.0])  # cos 1
+    n1, n2 = torch.tensor([0.0, 1.0]), torch.tensor([-1.0, 0.0])  # cos 0 and -1
+    loss = contrastive_loss(torch.stack([a, p, n1, n2])[None], temperature=0.1)
+    expected = -math.log(math.exp(10) / (math.exp(10) + math.exp(0) + math.exp(-10)))
+    assert abs(loss.item() - expected) < 1e-6
+
+
+def test_contrastive_loss_prefers_anchors_near_their_positive_and_moves_only_anchors():
+    torch.manual_seed(0)
+    good = torch.randn(8, 16, 4)
+    good[:, 1] = good[:, 0] + 0.01 * torch.randn(8, 4)  # positives next to the anchors
+    bad = good.clone()
+    bad[:, 1] = -good[:, 0]  # positives opposite the anchors
+    assert contrastive_loss(good, 0.1) < contrastive_loss(bad, 0.1)
+    groups = good.clone().requires_grad_(True)
+    contrastive_loss(groups, 0.1).backward()
+    assert groups.grad[:, 0].abs().sum() > 0 and groups.grad[:, 1:].abs().sum() == 0  # detached
+
+
+def test_slow_center_loss_is_zero_at_the_centre_and_grows_away():
+    a = torch.tensor([[3.0, 4.0]])
+    assert slow_center_loss(a, a * 2).item() < 1e-6
+    far = slow_center_loss(a, torch.tensor([[-4.0, 3.0]]))  # orthogonal
+    assert abs(far.item() - (0.2 + 1.4 + 1.0)) < 1e-6  # |(0.6,0.8) - (-0.8,0.6)|_1 + (1 - 0)
+
+
+def test_depth_loss_skips_invalid_depth():
+    pred = torch.tensor([1.0, 2.0, 3.0, 4.0])
+    target = torch.tensor([1.5, 0.0, float("nan"), 3.0])
+    assert depth_loss(pred, target, 0.01).item() == 0.75  # mean of 0.5 and 1.0
+    assert depth_loss(pred, torch.zeros(4), 0.01).item() == 0.0
+
+
+def test_semantic_and_rgb_losses():
+    assert semantic_loss(torch.zeros(2, 4), torch.ones(2, 4)).item() == 1.0
+    assert rgb_loss(torch.zeros(3, 3), torch.full((3, 3), 0.5)).item() == 0.25
+
+
+def test_ema_copy_follows_slowly():
+    live = nn.Linear(2, 2)
+    ema = EmaCopy(live, decay=0.9)
+    start = ema.module.weight.clone()
+    with torch.no_grad():
+        live.weight.add_(1.0)
+    ema.update(live)
+    torch.testing.assert_close(ema.module.weight, start + 0.1)
+    assert not any(p.requires_grad for p in ema.parameters())
+
+
+def test_mask_centres_start_at_the_first_mean_then_move_with_momentum():
+    centres = MaskCentres(num_masks=5, dim=2, momentum=0.75)
+    centres.update(torch.tensor([3, 3]), torch.tensor([[1.0, 0.0], [1.0, 0.0]]))
+    c, seen = centres.lookup(torch.tensor([3, 1]))
+    assert seen.tolist() == [True, False]
+    torch.testing.assert_close(c[0], torch.tensor([1.0, 0.0]))
+    centres.update(torch.tensor([3]), torch.tensor([[0.0, 2.0]]))
+    torch.testing.assert_close(centres.lookup(torch.tensor([3]))[0][0], torch.tensor([0.75, 0.25]))
