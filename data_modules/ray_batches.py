@@ -1,0 +1,151 @@
+"""Ray batches for training: per step a few images; per image, groups of (anchor, positive,
+negatives) pixels drawn from its class-agnostic masks, with their colour, depth and teacher
+features.
+
+A group picks one mask of the image with probability proportional to its area, an anchor and a
+positive inside it and `group_size - 2` negatives outside it. Masks may overlap and nest, and
+there may be any number of them. A frame with no masks gives plain random pixels (it still
+teaches colour, depth and semantics); invalid depth (0 or NaN) is kept and skipped by the
+depth loss.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from lightning import LightningDataModule
+from torch.utils.data import DataLoader, IterableDataset, get_worker_info
+
+from data_modules.scene import Scene
+from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, scene_fingerprint
+
+
+@dataclass(frozen=True)
+class RaySettings:
+    images_per_step: int
+    groups_per_image: int
+    group_size: int  # anchor + positive + negatives
+
+
+def _check_cache(cache: FeatureCache | MaskCache, scene: Scene, fingerprint: str) -> None:
+    if cache.meta.get("scene_fingerprint") != fingerprint or cache.frames != list(scene.frame_ids):
+        raise CacheError(
+            f"{cache.path}: computed for another scene (or another version of {scene.name!r}); "
+            f"run pvlff-precompute on this scene"
+        )
+
+
+class RayBatchSampler:
+    """Draws training batches from the training frames of a scene."""
+
+    def __init__(
+        self,
+        scene: Scene,
+        features: FeatureCache | None,
+        masks: MaskCache | None,
+        settings: RaySettings,
+        frames: np.ndarray,
+    ):
+        fingerprint = scene_fingerprint(scene)
+        for cache in (features, masks):
+            if cache is not None:
+                _check_cache(cache, scene, fingerprint)
+        if masks is not None and tuple(masks.image_size) != scene.image_size:
+            raise CacheError(
+                f"{masks.path}: masks are {tuple(masks.image_size)}, the scene's images {scene.image_size}"
+            )
+        if settings.group_size < 3:
+            raise ValueError("group_size must hold an anchor, a positive and at least one negative")
+        self.scene, self.features, self.masks, self.settings = scene, features, masks, settings
+        self.frames = np.asarray(frames)
+        counts = masks.meta["masks_per_frame"] if masks is not None else [0] * scene.num_frames
+        self.mask_offsets = np.concatenate([[0], np.cumsum(counts)])  # global mask id = offset[frame] + index
+
+    @property
+    def num_masks(self) -> int:
+        return int(self.mask_offsets[-1])
+
+    def _teacher_at(self, frame: int, pix: np.ndarray) -> np.ndarray:
+        """Nearest teacher feature [n, C] of pixels pix [n, 2] (row, col) at image resolution."""
+        feats = self.features.frame(frame)
+        h, w = self.scene.image_size
+        rows = np.minimum((pix[:, 0] + 0.5) * feats.shape[0] / h, feats.shape[0] - 1).astype(int)
+        cols = np.minimum((pix[:, 1] + 0.5) * feats.shape[1] / w, feats.shape[1] - 1).astype(int)
+        return np.asarray(feats[rows, cols], dtype=np.float32)
+
+    def _groups(self, frame: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
+        """Pixels [G, group_size, 2] and global mask ids [G] of one image's groups."""
+        s = self.settings
+        h, w = self.scene.image_size
+        masks = self.masks.frame(frame) if self.masks is not None else np.zeros((0, h, w), bool)
+        flat = masks.reshape(len(masks), h * w)
+        areas = flat.sum(1)
+        usable = np.flatnonzero((areas >= 2) & (areas < h * w))  # room for a positive and a negative
+        if len(usable) == 0:
+            pix = rng.integers(0, h * w, (s.groups_per_image, s.group_size))
+            return np.stack(np.divmod(pix, w), -1), np.full(s.groups_per_image, -1)
+        chosen = rng.choice(usable, s.groups_per_image, p=areas[usable] / areas[usable].sum())
+        pixels = np.empty((s.groups_per_image, s.group_size), dtype=np.int64)
+        for g, m in enumerate(chosen):
+            inside, outside = np.flatnonzero(flat[m]), np.flatnonzero(~flat[m])
+            pixels[g, :2] = rng.choice(inside, 2, replace=len(inside) < 2)
+            pixels[g, 2:] = rng.choice(outside, s.group_size - 2, replace=len(outside) < s.group_size - 2)
+        return np.stack(np.divmod(pixels, w), -1), self.mask_offsets[frame] + chosen
+
+    def sample(self, rng: np.random.Generator) -> dict[str, torch.Tensor]:
+        """One step's batch; R = images_per_step * groups_per_image * group_size rays, ordered
+        group by group (ray g * group_size is group g's anchor, the next its positive)."""
+        s = self.settings
+        frames = rng.choice(self.frames, s.images_per_step, replace=len(self.frames) < s.images_per_step)
+        parts: dict[str, list] = {k: [] for k in ("frame", "pix", "mask_id")}
+        for f in frames:
+            pix, ids = self._groups(int(f), rng)
+            parts["frame"].append(np.full(pix.shape[:2], f))
+            parts["pix"].append(pix)
+            parts["mask_id"].append(ids)
+        frame = np.concatenate(parts["frame"]).reshape(-1)
+        pix = np.concatenate(parts["pix"]).reshape(-1, 2)
+        sc = self.scene
+        batch = {
+            "frame": torch.from_numpy(frame),
+            "uv": torch.from_numpy(pix[:, ::-1] + 0.5).float(),  # (u, v) of pixel centres
+            "rgb": torch.from_numpy(sc.rgb[frame, pix[:, 0], pix[:, 1]] / 255.0).float(),
+            "depth": torch.from_numpy(sc.depth[frame, pix[:, 0], pix[:, 1]]).float(),
+            "mask_id": torch.from_numpy(np.concatenate(parts["mask_id"])),
+        }
+        if self.features is not None:
+            feats = [self._teacher_at(int(f), pix[frame == f]) for f in np.unique(frame)]
+            order = np.concatenate([np.flatnonzero(frame == f) for f in np.unique(frame)])
+            teacher = np.empty((len(frame), self.features.shape[2]), np.float32)
+            teacher[order] = np.concatenate(feats)
+            batch["teacher"] = torch.from_numpy(teacher)
+        return batch
+
+
+class _Stream(IterableDataset):
+    def __init__(self, sampler: RayBatchSampler, seed: int):
+        self.sampler, self.seed = sampler, seed
+
+    def __iter__(self):
+        info = get_worker_info()
+        rng = np.random.default_rng([self.seed, info.id if info else 0])
+        while True:
+            yield self.sampler.sample(rng)
+
+
+class RayDataModule(LightningDataModule):
+    """Streams ray batches (one per step) from a scene's training frames and its teacher caches."""
+
+    def __init__(self, sampler: RayBatchSampler, num_workers: int, seed: int):
+        super().__init__()
+        self.sampler, self.num_workers, self.seed = sampler, num_workers, seed
+
+    def train_dataloader(self) -> DataLoader:
+        return DataLoader(
+            _Stream(self.sampler, self.seed),
+            batch_size=None,
+            num_workers=self.num_workers,
+            persistent_workers=self.num_workers > 0,
+        )

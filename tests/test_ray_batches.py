@@ -1,0 +1,84 @@
+"""Ray batches: groups inside and outside masks, teacher features, and refusals of bad caches."""
+
+from __future__ import annotations
+
+import copy
+import dataclasses
+
+import numpy as np
+import pytest
+
+from conftest import compose_config
+from data_modules.ray_batches import RayBatchSampler, RaySettings
+from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache
+from pvlff.precompute import precompute
+
+SETTINGS = RaySettings(images_per_step=3, groups_per_image=6, group_size=16)
+
+
+@pytest.fixture(scope="module")
+def caches(small_scene_dir, tmp_path_factory):
+    root = tmp_path_factory.mktemp("cache")
+    cfg = compose_config("precompute", [f"data.reader.path={small_scene_dir}", f"cache_root={root}", "progress=false"])
+    found = precompute(cfg)
+    return FeatureCache(found["vl"]), MaskCache(found["instance"])
+
+
+def test_groups_put_anchor_and_positive_inside_the_mask_and_negatives_outside(small_scene, caches):
+    features, masks = caches
+    sampler = RayBatchSampler(small_scene, features, masks, SETTINGS, small_scene.split["train"])
+    batch = sampler.sample(np.random.default_rng(0))
+    r = 3 * 6 * 16
+    assert batch["uv"].shape == (r, 2) and batch["rgb"].shape == (r, 3) and batch["teacher"].shape == (r, 384)
+    assert set(batch["frame"].tolist()) <= set(small_scene.split["train"].tolist())
+    pix = (batch["uv"].numpy() - 0.5).astype(int)[:, ::-1]
+    frames = batch["frame"].numpy()
+    for g, mask_id in enumerate(batch["mask_id"].numpy()):
+        frame = frames[g * 16]
+        local = mask_id - sampler.mask_offsets[frame]
+        m = masks.frame(frame)[local]
+        rows = pix[g * 16 : (g + 1) * 16]
+        inside = m[rows[:, 0], rows[:, 1]]
+        assert inside[:2].all() and not inside[2:].any()
+        assert (frames[g * 16 : (g + 1) * 16] == frame).all()
+    # colours and depth are those of the pixels
+    np.testing.assert_allclose(
+        batch["rgb"][0].numpy(), small_scene.rgb[frames[0], pix[0, 0], pix[0, 1]] / 255, atol=1e-6
+    )
+    assert batch["depth"][0].item() == pytest.approx(small_scene.depth[frames[0], pix[0, 0], pix[0, 1]])
+
+
+def test_large_masks_are_chosen_more_often(small_scene, caches):
+    features, masks = caches
+    sampler = RayBatchSampler(small_scene, None, masks, RaySettings(1, 400, 3), np.array([0]))
+    ids = sampler.sample(np.random.default_rng(1))["mask_id"].numpy()
+    areas = masks.frame(0).reshape(len(masks.packed(0)), -1).sum(1)
+    chosen_area = areas[ids].mean()
+    assert chosen_area > 1.5 * areas.mean()  # area-weighted choice
+
+
+def test_teacher_feature_is_the_nearest_cell(small_scene, caches):
+    features, masks = caches
+    sampler = RayBatchSampler(small_scene, features, masks, SETTINGS, np.array([2]))
+    batch = sampler.sample(np.random.default_rng(2))
+    pix = (batch["uv"].numpy() - 0.5).astype(int)[:, ::-1]
+    grid = features.frame(2)
+    for k in range(0, len(pix), 37):
+        cell = grid[pix[k, 0] // 4, pix[k, 1] // 4]  # features at 1/4 resolution
+        np.testing.assert_array_equal(batch["teacher"][k].numpy(), cell.astype(np.float32))
+
+
+def test_frames_without_masks_give_plain_rays(small_scene, caches):
+    features, masks = caches
+    empty = copy.copy(masks)  # the same entry, but frame 0 has no masks
+    empty.frame = lambda i: np.zeros((0, *small_scene.image_size), bool)
+    sampler = RayBatchSampler(small_scene, None, empty, SETTINGS, np.array([0]))
+    batch = sampler.sample(np.random.default_rng(3))
+    assert (batch["mask_id"] == -1).all() and len(batch["uv"]) == 3 * 6 * 16
+
+
+def test_a_cache_of_another_scene_is_refused(small_scene, caches):
+    features, masks = caches
+    other = dataclasses.replace(small_scene, rgb=small_scene.rgb[::-1].copy())
+    with pytest.raises(CacheError, match="computed for another scene"):
+        RayBatchSampler(other, features, masks, SETTINGS, other.split["train"])
