@@ -3,9 +3,16 @@ defaults:
   - paths: default
   - hydra: default
   - data: builtin
+  - teacher/vl: simulated_lseg
+  - teacher/instance: multiscale
+  - model: pvlff
   - trainer: default
   - logger: csv  # several at once: logger=[csv,tensorboard,wandb]
   - _self_
+  - experiment: null
 
 task_name: train
 seed: 0
+cache_root: ${paths.cache_dir}
+ckpt_path: null  # a checkpoint to resume from (same schedule and step count)
+eval_chunk: 4096  # rays per forward pass when rendering whole views

@@ -3,3 +3,8 @@ scene: room-s0
 reader:
   _target_: data_modules.readers.builtin.read_scene
   path: ${paths.scenes_dir}/${data.scene}
+rays:  # per step: images x groups x group size rays (the published 4 x 32 x 16 = 2048)
+  images_per_step: 4
+  groups_per_image: 32
+  group_size: 16  # anchor, positive, 14 negatives
+num_workers: 0

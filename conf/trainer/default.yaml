@@ -7,3 +7,5 @@ precision: 32-true
 log_every_n_steps: 50
 enable_progress_bar: true
 deterministic: false
+limit_val_batches: 0
+num_sanity_val_steps: 0

@@ -28,3 +28,10 @@ def precompute() -> None:
     from pvlff.precompute import precompute as stage
 
     _run("precompute", stage)
+
+
+def train() -> None:
+    """pvlff-train: fit the panoptic feature field to a scene."""
+    from pvlff.train import train as stage
+
+    _run("train", stage)

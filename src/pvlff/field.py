@@ -117,6 +117,11 @@ class PanopticField(nn.Module):
         h = self.density(self.hhe_1(x))
         return trunc_exp(h[:, 0] - 1.0), h[:, 1:]
 
+    def instance_features(self, x: torch.Tensor) -> torch.Tensor:
+        """Unnormalised instance features [N, instance_dim] at normalised points x [N, 3]."""
+        trunk = self.hhe_2(x) if self.feature_hhe else self.geometry(x)[1]
+        return self.instance(trunk)
+
     def forward(self, x: torch.Tensor, dirs: torch.Tensor) -> dict[str, torch.Tensor]:
         """Per-sample outputs at normalised points x [N, 3] seen along unit directions dirs [N, 3]:
         sigma [N], rgb [N, 3], semantic_in [N, semantic_in_dim] (what the semantic head decodes,

@@ -1,0 +1,63 @@
+# The panoptic feature field and its training (published settings unless noted).
+hhe:  # HHE_1 and HHE_2 alike
+  grid:
+    _target_: pvlff.encoding.HashGridEncoding
+    levels: 16
+    features_per_level: 2
+    log2_table_size: 19
+    base_resolution: 16
+    finest_resolution: null  # null: the scene cube's side / finest_cell_m (not the published 524,288)
+    init_scale: 1.0e-4
+  frequency:
+    _target_: pvlff.encoding.FrequencyEncoding
+    frequencies: 2
+finest_cell_m: 0.02
+cube_scale: 1.25  # the scene cube's half side / the largest half extent of cameras and depth
+bounds_pixel_stride: 4
+# Table III switches (slow_center.enabled is the fourth; teacher/vl=none the fifth)
+feature_hhe: true
+feature_decoupling: true
+instance_feature: true
+geo_feat_dim: 15
+instance_dim: 8
+density_mlp: {width: 128, hidden_layers: 2}
+color_mlp: {width: 128, hidden_layers: 2}
+semantic_mlp: {width: 512, hidden_layers: 2}
+instance_mlp: {width: 128, hidden_layers: 2}
+semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
+background: 1.0  # white, as published
+sampling:
+  min_near: 0.05
+  warmup_steps: 200  # dense stratified sampling until the occupancy grid has seen the scene
+  occupancy_every: 16
+  dense_samples: 64
+  probes: 256  # grid lookups per ray to place the importance samples
+  importance_samples: 24
+  uniform_samples: 8
+occupancy:
+  _target_: pvlff.occupancy.OccupancyGrid
+  resolution: 64
+  decay: 0.95
+  points_per_cell: 1
+losses:
+  weights: {rgb: 1.0, depth: 0.1, semantic: 0.5, contrastive: 0.1}
+  min_depth: 0.01
+  temperature: 0.1
+  group_size: ${data.rays.group_size}
+slow_center:
+  enabled: true
+  weight: 0.5
+  ema_decay: 0.95
+  centre_momentum: 0.9  # running mean of each mask's EMA anchor features
+optimizer:
+  _target_: torch.optim.Adam
+  _partial_: true
+  lr: 5.0e-3
+  betas: [0.9, 0.99]
+  eps: 1.0e-15
+  weight_decay: 1.0e-6  # MLPs only: the hash tables get none
+scheduler:
+  _target_: torch.optim.lr_scheduler.StepLR
+  _partial_: true
+  step_size: 3000
+  gamma: 0.5

@@ -1,0 +1,160 @@
+"""The LightningModule: renders ray batches through the panoptic field and applies the losses."""
+
+from __future__ import annotations
+
+import torch
+import torch.nn.functional as F
+from lightning import LightningModule
+
+from pvlff.bounds import SceneCube
+from pvlff.field import PanopticField
+from pvlff.losses import contrastive_loss, depth_loss, rgb_loss, semantic_loss, slow_center_loss
+from pvlff.occupancy import OccupancyGrid
+from pvlff.rendering import camera_rays, composite, midpoints, render_weights, stratified_bins
+from pvlff.slow_center import EmaCopy, MaskCentres
+
+
+class PanopticFieldModule(LightningModule):
+    def __init__(
+        self,
+        field: PanopticField,
+        occupancy: OccupancyGrid,
+        cube: SceneCube,
+        intrinsics: torch.Tensor,  # [3, 3]
+        poses: torch.Tensor,  # [N, 4, 4] camera-to-world
+        num_masks: int,
+        sampling: dict,
+        semantic_rendering: str,
+        background: float,
+        losses: dict,
+        slow_center: dict,
+        optimizer,
+        scheduler,
+    ):
+        super().__init__()
+        if semantic_rendering not in ("per_sample", "deferred"):
+            raise ValueError(f"semantic_rendering must be per_sample or deferred, got {semantic_rendering!r}")
+        self.field, self.occupancy, self.cube = field, occupancy, cube
+        self.register_buffer("intrinsics", intrinsics.float())
+        self.register_buffer("poses", poses.float())
+        self.sampling, self.semantic_rendering, self.background = sampling, semantic_rendering, background
+        self.loss_cfg, self.slow_cfg = losses, slow_center
+        self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
+        self.use_slow_center = bool(slow_center["enabled"]) and field.instance is not None and num_masks > 0
+        if self.use_slow_center:
+            self.ema = EmaCopy(field, slow_center["ema_decay"])
+            self.centres = MaskCentres(num_masks, field.instance_dim, slow_center["centre_momentum"])
+
+    # rendering -------------------------------------------------------------------------------
+    def _edges(self, origins, dirs, near, far) -> torch.Tensor:
+        s = self.sampling
+        warm = self.occupancy.updates > 0 and self.global_step >= s["warmup_steps"]
+        if not warm:
+            return stratified_bins(near, far, s["dense_samples"], jitter=self.training)
+        return self.occupancy.sample(
+            origins,
+            dirs,
+            near,
+            far,
+            self.cube.to_unit,
+            s["probes"],
+            s["importance_samples"],
+            s["uniform_samples"],
+            self.training,
+        )
+
+    def render_rays(self, origins: torch.Tensor, dirs: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Render rays [R, 3]: rgb [R, 3], depth [R] (planar), opacity [R], semantic [R, C],
+        instance [R, D] (normalised), plus the per-ray weights and sample points for reuse."""
+        near, far = self.cube.ray_range(origins, dirs, self.sampling["min_near"])
+        edges = self._edges(origins, dirs, near, far)
+        t = midpoints(edges)  # [R, S]
+        r, s = t.shape
+        points = self.cube.to_unit(origins[:, None] + t[..., None] * dirs[:, None]).reshape(-1, 3)
+        unit_dirs = F.normalize(dirs, dim=-1)[:, None].expand(r, s, 3).reshape(-1, 3)
+        out = self.field(points, unit_dirs)
+        weights = render_weights(out["sigma"].view(r, s), edges, dirs.norm(dim=-1))
+        opacity = weights.sum(-1)
+        result = {
+            "rgb": composite(weights, out["rgb"].view(r, s, 3)) + (1 - opacity[:, None]) * self.background,
+            "depth": composite(weights, t[..., None])[:, 0],
+            "opacity": opacity,
+            "weights": weights,
+            "points": points.view(r, s, 3),
+            "samples_per_ray": torch.tensor(float(s)),
+        }
+        if "semantic_in" in out:
+            sem_in = out["semantic_in"].view(r, s, -1)
+            if self.semantic_rendering == "per_sample":
+                result["semantic"] = composite(weights, self.field.semantic(sem_in.reshape(r * s, -1)).view(r, s, -1))
+            else:  # deferred: composite the head's input, decode once per ray
+                result["semantic"] = self.field.semantic(composite(weights, sem_in))
+        if "instance" in out:
+            result["instance"] = F.normalize(composite(weights, out["instance"].view(r, s, -1)), dim=-1)
+        return result
+
+    def rays_of(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
+        return camera_rays(self.intrinsics, self.poses[batch["frame"]], batch["uv"])
+
+    # training --------------------------------------------------------------------------------
+    def _density_at(self, unit_points: torch.Tensor) -> torch.Tensor:
+        return torch.cat([self.field.geometry(chunk)[0] for chunk in unit_points.split(65536)])
+
+    def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
+        s = self.sampling
+        if self.global_step % s["occupancy_every"] == 0:
+            self.occupancy.update(self._density_at)
+        origins, dirs = self.rays_of(batch)
+        out = self.render_rays(origins, dirs)
+        w = self.loss_cfg
+        terms = {
+            "rgb": rgb_loss(out["rgb"], batch["rgb"]),
+            "depth": depth_loss(out["depth"], batch["depth"], w["min_depth"]),
+        }
+        if "semantic" in out and "teacher" in batch:
+            terms["semantic"] = semantic_loss(out["semantic"], batch["teacher"])
+        if "instance" in out:
+            terms["contrastive"] = self._contrastive(out, batch)
+        loss = sum(w["weights"][k] * v for k, v in terms.items())
+        for k, v in terms.items():
+            self.log(f"train/loss_{k}", v, prog_bar=k == "rgb")
+        self.log("train/loss", loss)
+        self.log("train/psnr", -10 * torch.log10(terms["rgb"].detach()), prog_bar=True)
+        self.log("train/samples_per_ray", out["samples_per_ray"])
+        return loss
+
+    def _contrastive(self, out: dict, batch: dict) -> torch.Tensor:
+        g = self.loss_cfg["group_size"]
+        feats = out["instance"].view(-1, g, out["instance"].shape[-1])
+        ids = batch["mask_id"]
+        real = ids >= 0  # groups of frames with masks
+        if not real.any():
+            return feats.sum() * 0.0
+        loss = contrastive_loss(feats[real], self.loss_cfg["temperature"])
+        if self.use_slow_center:
+            anchors = feats[real, 0]
+            with torch.no_grad():  # the EMA branch on the anchors' own samples, composited with their weights
+                weights = out["weights"].view(-1, g, out["weights"].shape[-1])[real, 0]
+                pts = out["points"].view(-1, g, *out["points"].shape[1:])[real, 0]
+                ema_feats = self.ema.module.instance_features(pts.reshape(-1, 3)).view(*pts.shape[:2], -1)
+                ema_anchor = composite(weights, ema_feats)
+            centre, seen = self.centres.lookup(ids[real])
+            if seen.any():
+                loss = loss + self.slow_cfg["weight"] * slow_center_loss(anchors[seen], centre[seen])
+            self.centres.update(ids[real], ema_anchor)
+        return loss
+
+    def on_train_batch_end(self, outputs, batch, batch_idx) -> None:
+        if self.use_slow_center:
+            self.ema.update(self.field)
+
+    def configure_optimizers(self):
+        encodings = [p for n, p in self.field.named_parameters() if ".grid." in n or n.endswith("table")]
+        others = [p for n, p in self.field.named_parameters() if not (".grid." in n or n.endswith("table"))]
+        optimizer = self.optimizer_factory(
+            [{"params": encodings, "weight_decay": 0.0}, {"params": others}]  # no weight decay on hash tables
+        )
+        return {
+            "optimizer": optimizer,
+            "lr_scheduler": {"scheduler": self.scheduler_factory(optimizer), "interval": "step"},
+        }

@@ -1,0 +1,132 @@
+"""The train stage: build the field for a scene and its teacher caches, fit it, and score the
+held-out views."""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+from pathlib import Path
+
+import lightning as L
+import numpy as np
+import torch
+from hydra.utils import instantiate
+from omegaconf import DictConfig, OmegaConf
+
+from data_modules.ray_batches import RayBatchSampler, RayDataModule, RaySettings
+from data_modules.scene import Scene
+from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, scene_fingerprint
+from pvlff.bounds import SceneCube
+from pvlff.config import instantiate_loggers
+from pvlff.encoding import HybridHashEncoding
+from pvlff.field import PanopticField
+from pvlff.module import PanopticFieldModule
+from pvlff.precompute import teacher_entry
+
+log = logging.getLogger(__name__)
+
+
+def open_teacher(cfg: DictConfig, role: str, scene: Scene, fingerprint: str):
+    """The cache entry of the configured teacher, or a clear error if it was never computed."""
+    teacher_cfg = cfg.teacher.get(role)
+    if teacher_cfg is None:
+        return None
+    path, _ = teacher_entry(Path(cfg.cache_root), scene, teacher_cfg, fingerprint)
+    if not path.is_dir():
+        others = sorted(p.name for p in path.parent.glob(f"{teacher_cfg.name}-*")) if path.parent.is_dir() else []
+        raise CacheError(
+            f"{path}: no {role} cache for teacher {teacher_cfg.name!r} with these settings on {scene.name!r} "
+            f"(found: {others or 'none'}); run pvlff-precompute with the same data and teacher settings"
+        )
+    return (FeatureCache if role == "vl" else MaskCache)(path)
+
+
+def build_field(cfg: DictConfig, cube: SceneCube, semantic_dim: int) -> PanopticField:
+    m = cfg.model
+    finest = m.hhe.grid.finest_resolution or math.ceil(2 * cube.half / m.finest_cell_m)
+
+    def hhe() -> HybridHashEncoding:
+        return HybridHashEncoding(instantiate(m.hhe.grid, finest_resolution=finest), instantiate(m.hhe.frequency))
+
+    return PanopticField(
+        hhe_1=hhe(),
+        hhe_2=hhe() if m.feature_hhe else None,
+        geo_feat_dim=m.geo_feat_dim,
+        density_mlp=m.density_mlp,
+        color_mlp=m.color_mlp,
+        semantic_dim=semantic_dim,
+        semantic_mlp=m.semantic_mlp,
+        instance_dim=m.instance_dim if m.instance_feature else 0,
+        instance_mlp=m.instance_mlp,
+        feature_decoupling=m.feature_decoupling,
+    )
+
+
+@torch.no_grad()
+def render_view(module: PanopticFieldModule, frame: int, size: tuple[int, int], chunk: int) -> dict[str, torch.Tensor]:
+    """Render a whole view of a training camera: every output as [H, W, ...]."""
+    h, w = size
+    v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
+    uv = torch.stack([u, v], -1).reshape(-1, 2)
+    pieces = []
+    for part in uv.split(chunk):
+        origins, dirs = module.rays_of({"frame": torch.full((len(part),), frame), "uv": part})
+        out = module.render_rays(origins, dirs)
+        pieces.append({k: out[k] for k in ("rgb", "depth", "semantic", "instance") if k in out})
+    return {k: torch.cat([p[k] for p in pieces]).reshape(h, w, -1).squeeze(-1) for k in pieces[0]}
+
+
+def held_out_scores(module: PanopticFieldModule, scene: Scene, chunk: int) -> dict:
+    """Mean PSNR (dB) and depth error (m, valid pixels) over the scene's test views."""
+    module.eval()
+    psnrs, depth_err = [], []
+    for frame in scene.split["test"]:
+        out = render_view(module, int(frame), scene.image_size, chunk)
+        gt = torch.from_numpy(scene.rgb[frame] / 255.0).float()
+        psnrs.append(float(-10 * torch.log10(((out["rgb"] - gt) ** 2).mean())))
+        valid = scene.depth[frame] > 0
+        depth_err.append(float(np.abs(out["depth"].numpy()[valid] - scene.depth[frame][valid]).mean()))
+    return {"psnr": float(np.mean(psnrs)), "depth_l1": float(np.mean(depth_err)), "views": len(psnrs)}
+
+
+def train(cfg: DictConfig) -> dict:
+    """Fit the field of `cfg` and return its held-out scores (also written to metrics.json)."""
+    L.seed_everything(cfg.seed, workers=True)
+    scene: Scene = instantiate(cfg.data.reader)
+    fingerprint = scene_fingerprint(scene)
+    features = open_teacher(cfg, "vl", scene, fingerprint)
+    masks = open_teacher(cfg, "instance", scene, fingerprint) if cfg.model.instance_feature else None
+    train_frames = scene.split["train"]
+    cube = SceneCube.of_scene(scene, train_frames, cfg.model.cube_scale, cfg.model.bounds_pixel_stride)
+    field = build_field(cfg, cube, features.shape[2] if features is not None else 0)
+    sampler = RayBatchSampler(scene, features, masks, RaySettings(**cfg.data.rays), train_frames)
+    module = PanopticFieldModule(
+        field=field,
+        occupancy=instantiate(cfg.model.occupancy),
+        cube=cube,
+        intrinsics=torch.from_numpy(scene.intrinsics),
+        poses=torch.from_numpy(scene.poses),
+        num_masks=sampler.num_masks,
+        sampling=OmegaConf.to_container(cfg.model.sampling),
+        semantic_rendering=cfg.model.semantic_rendering,
+        background=cfg.model.background,
+        losses=OmegaConf.to_container(cfg.model.losses, resolve=True),
+        slow_center=OmegaConf.to_container(cfg.model.slow_center),
+        optimizer=instantiate(cfg.model.optimizer),
+        scheduler=instantiate(cfg.model.scheduler),
+    )
+    trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg.get("logger")) or False)
+    trainer.fit(module, datamodule=RayDataModule(sampler, cfg.data.num_workers, cfg.seed), ckpt_path=cfg.ckpt_path)
+    scores = held_out_scores(module, scene, cfg.eval_chunk)
+    scores["steps"] = int(trainer.global_step)
+    out = Path(trainer.default_root_dir) / "metrics.json"
+    out.write_text(json.dumps(scores, indent=1))
+    log.info(
+        "held-out PSNR %.2f dB, depth L1 %.3f m after %d steps (%s)",
+        scores["psnr"],
+        scores["depth_l1"],
+        scores["steps"],
+        out,
+    )
+    return scores
