@@ -7,6 +7,7 @@ defaults:
   - teacher/instance: multiscale
   - model: pvlff
   - trainer: default
+  - callbacks: default
   - logger: csv  # several at once: logger=[csv,tensorboard,wandb]
   - _self_
   - experiment: null

@@ -20,7 +20,7 @@ def test_root_config_composes(name, tmp_path):
     # every value that needs no run-time input resolves
     missing = {"eval": "run_dir", "table": "multirun_dir"}.get(name)
     for key in cfg:
-        if key not in (missing, "logger", "trainer"):
+        if key not in (missing, "logger", "trainer", "callbacks"):  # these resolve inside a Hydra run
             OmegaConf.to_container(cfg[key], resolve=True) if OmegaConf.is_config(cfg[key]) else cfg[key]
     if missing:
         assert OmegaConf.is_missing(cfg, missing)

@@ -6,7 +6,7 @@ import pytest
 from omegaconf import open_dict
 
 from conftest import compose_config
-from pvlff.config import instantiate_loggers
+from pvlff.config import instantiate_group
 
 
 def _loggers(names: list[str], tmp_path):
@@ -14,7 +14,7 @@ def _loggers(names: list[str], tmp_path):
     with open_dict(cfg):
         for name in names:
             cfg.logger[name].save_dir = str(tmp_path / name)
-    return instantiate_loggers(cfg.logger)
+    return instantiate_group(cfg.logger)
 
 
 def test_csv_logger_writes_metrics(tmp_path):

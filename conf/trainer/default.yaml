@@ -6,6 +6,7 @@ max_steps: 20000
 precision: 32-true
 log_every_n_steps: 50
 enable_progress_bar: true
+enable_model_summary: true
 deterministic: false
 limit_val_batches: 0
 num_sanity_val_steps: 0

@@ -21,8 +21,8 @@ def config_dir() -> Path:
     return path
 
 
-def instantiate_loggers(cfg: DictConfig | None) -> list:
-    """Lightning loggers from the `logger` group: a mapping of name -> logger config."""
+def instantiate_group(cfg: DictConfig | None) -> list:
+    """The objects of a mapping group (name -> config with `_target_`), e.g. loggers or callbacks."""
     if not cfg:
         return []
     return [instantiate(c) for c in cfg.values() if c is not None and "_target_" in c]

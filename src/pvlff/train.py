@@ -18,7 +18,7 @@ from data_modules.ray_batches import RayBatchSampler, RayDataModule, RaySettings
 from data_modules.scene import Scene
 from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, scene_fingerprint
 from pvlff.bounds import SceneCube
-from pvlff.config import instantiate_loggers
+from pvlff.config import instantiate_group
 from pvlff.encoding import HybridHashEncoding
 from pvlff.field import PanopticField
 from pvlff.module import PanopticFieldModule
@@ -116,7 +116,11 @@ def train(cfg: DictConfig) -> dict:
         optimizer=instantiate(cfg.model.optimizer),
         scheduler=instantiate(cfg.model.scheduler),
     )
-    trainer = instantiate(cfg.trainer, logger=instantiate_loggers(cfg.get("logger")) or False)
+    trainer = instantiate(
+        cfg.trainer,
+        logger=instantiate_group(cfg.get("logger")) or False,
+        callbacks=instantiate_group(cfg.get("callbacks")),
+    )
     trainer.fit(module, datamodule=RayDataModule(sampler, cfg.data.num_workers, cfg.seed), ckpt_path=cfg.ckpt_path)
     scores = held_out_scores(module, scene, cfg.eval_chunk)
     scores["steps"] = int(trainer.global_step)

@@ -1,0 +1,8 @@
+# @package _global_
+# Table III, Row 1: the baseline - a semantic head on the reconstruction branch, nothing else.
+model:
+  feature_hhe: false
+  feature_decoupling: false
+  instance_feature: false
+  slow_center:
+    enabled: false

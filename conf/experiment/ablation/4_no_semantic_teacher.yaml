@@ -1,0 +1,8 @@
+# @package _global_
+# Table III, Row 4: as row 3, no semantic teacher (instance features only).
+model:
+  feature_hhe: true
+  feature_decoupling: false
+  instance_feature: true
+teacher:
+  vl: null

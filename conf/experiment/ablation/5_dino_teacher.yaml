@@ -1,0 +1,9 @@
+# @package _global_
+# Table III, Row 5: as row 3 with text-free appearance features (DINO; random_conv offline).
+defaults:
+  - override /teacher/vl: random_conv
+
+model:
+  feature_hhe: true
+  feature_decoupling: false
+  instance_feature: true

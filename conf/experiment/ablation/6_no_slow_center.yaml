@@ -1,0 +1,8 @@
+# @package _global_
+# Table III, Row 6: feature decoupling without the slow-center loss.
+model:
+  feature_hhe: true
+  feature_decoupling: true
+  instance_feature: true
+  slow_center:
+    enabled: false
