@@ -44,6 +44,19 @@ class FeatureTeacher(ABC):
         )
 
 
+class TextAlignedTeacher(FeatureTeacher):
+    """A feature teacher whose `text` encoder maps prompts into its feature space."""
+
+    text: object  # has encode(prompts) -> [P, C]
+
+    @property
+    def has_text(self) -> bool:
+        return True
+
+    def encode_text(self, prompts: list[str]) -> np.ndarray:
+        return self.text.encode(prompts)
+
+
 class InstanceTeacher(ABC):
     """Maps an RGB frame to class-agnostic binary masks [M, H, W], overlapping and nested
     allowed, as many as the teacher finds."""

@@ -10,11 +10,11 @@ import h5py
 import numpy as np
 
 from data_modules.scene import Frame, Scene
-from pvlff.teachers.base import FeatureTeacher
+from pvlff.teachers.base import TextAlignedTeacher
 from pvlff.teachers.openclip_features import ClipTextEncoder, load_clip
 
 
-class LSegFeatureFile(FeatureTeacher):
+class LSegFeatureFile(TextAlignedTeacher):
     def __init__(
         self,
         name: str,
@@ -48,13 +48,6 @@ class LSegFeatureFile(FeatureTeacher):
     @property
     def dim(self) -> int:
         return self.shape[3]
-
-    @property
-    def has_text(self) -> bool:
-        return True
-
-    def encode_text(self, prompts: list[str]) -> np.ndarray:
-        return self.text.encode(prompts)
 
     def prepare(self, scene: Scene) -> None:
         if self.shape[0] != scene.num_frames:

@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 
 from data_modules.scene import Frame
-from pvlff.teachers.base import FeatureTeacher
+from pvlff.teachers.base import TextAlignedTeacher
 from pvlff.teachers.checkpoints import load_weights, read_state_dict, require
 
 # keys of OpenAI's TorchScript checkpoints that are model settings, not weights
@@ -65,7 +65,7 @@ def _grid_positions(pos: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
     return torch.cat([cls, patches.permute(0, 2, 3, 1).reshape(grid[0] * grid[1], -1)])
 
 
-class OpenClipDense(FeatureTeacher):
+class OpenClipDense(TextAlignedTeacher):
     def __init__(
         self,
         name: str,
@@ -91,13 +91,6 @@ class OpenClipDense(FeatureTeacher):
     @property
     def dim(self) -> int:
         return self.text.dim
-
-    @property
-    def has_text(self) -> bool:
-        return True
-
-    def encode_text(self, prompts: list[str]) -> np.ndarray:
-        return self.text.encode(prompts)
 
     @torch.no_grad()
     def __call__(self, frame: Frame) -> np.ndarray:

@@ -14,11 +14,11 @@ import torch
 import torch.nn.functional as F
 
 from data_modules.scene import Frame, Scene
-from pvlff.teachers.base import FeatureTeacher
+from pvlff.teachers.base import TextAlignedTeacher
 from pvlff.teachers.text import SentenceTextEncoder
 
 
-class SimulatedLSeg(FeatureTeacher):
+class SimulatedLSeg(TextAlignedTeacher):
     def __init__(
         self,
         name: str,
@@ -44,13 +44,6 @@ class SimulatedLSeg(FeatureTeacher):
     @property
     def dim(self) -> int:
         return self.text.dim
-
-    @property
-    def has_text(self) -> bool:
-        return True
-
-    def encode_text(self, prompts: list[str]) -> np.ndarray:
-        return self.text.encode(prompts)
 
     def prepare(self, scene: Scene) -> None:
         if scene.classes is None or scene.semantic is None:

@@ -1,0 +1,26 @@
+# @package _global_
+# The built-in scene on a 2-core CPU: fewer rays and samples, smaller tables, a finest cell
+# matched to 160x120 pixels (about 4 cm at 3 m), a schedule fitted to the shorter run.
+data:
+  rays:
+    images_per_step: 4
+    groups_per_image: 16
+    group_size: 16
+model:
+  hhe:
+    grid:
+      log2_table_size: 16
+  finest_cell_m: 0.04
+  sampling:
+    warmup_steps: 100
+    dense_samples: 32
+    importance_samples: 16
+    uniform_samples: 4
+  scheduler:
+    step_size: 500
+trainer:
+  max_steps: 1500
+  log_every_n_steps: 25
+callbacks:
+  checkpoint:
+    every_n_train_steps: 500
