@@ -31,6 +31,7 @@ install: $(STAMP)
 demo: $(STAMP)
 	$(BIN)/pvlff-generate
 	$(BIN)/pvlff-precompute
+	$(BIN)/pvlff-train experiment=builtin_cpu
 
 # Lint and the whole suite, slow end-to-end tests and the real teachers included (what CI runs).
 test: $(STAMP) $(REAL_STAMP)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import csv
+import json
 from pathlib import Path
 
 import pytest
@@ -101,3 +102,18 @@ def test_every_table_iii_row_trains(small_scene_dir, cache_root, tmp_path, row):
     logged = _logged(tmp_path)
     assert ("train/loss_semantic" in logged) == (row not in ("4_no_semantic_teacher",))
     assert ("train/loss_contrastive" in logged) == (row != "1_semantic_on_reconstruction")
+
+
+def test_console_script_trains_into_its_hydra_run_folder(small_scene_dir, cache_root, tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    cli = Path(sys.executable).parent / "pvlff-train"
+    args = [f"data.reader.path={small_scene_dir}", f"cache_root={cache_root}", "trainer.max_steps=4", *TINY]
+    env = {**os.environ, "PVLFF_OUTPUTS": str(tmp_path / "outputs")}
+    result = subprocess.run([str(cli), *args], env=env, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (run,) = (tmp_path / "outputs" / "train" / "runs").iterdir()
+    assert (run / "checkpoints" / "last.ckpt").is_file() and (run / "csv" / "metrics.csv").is_file()
+    assert json.loads((run / "metrics.json").read_text())["steps"] == 4
