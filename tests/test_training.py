@@ -6,6 +6,7 @@ import csv
 import json
 from pathlib import Path
 
+import matplotlib.pyplot as plt
 import pytest
 import torch
 
@@ -59,6 +60,7 @@ def _cfg(small_scene_dir, cache_root, out: Path, extra: list[str]):
             f"trainer.default_root_dir={out}",
             f"logger.csv.save_dir={out}",
             f"callbacks.checkpoint.dirpath={out}/checkpoints",
+            f"callbacks.panel.dirpath={out}/panels",
             *TINY,
             *extra,
         ],
@@ -79,6 +81,10 @@ def test_a_short_training_lowers_every_loss(small_scene_dir, cache_root, tmp_pat
         first, last = sum(values[:10]) / 10, sum(values[-10:]) / 10
         assert last < first, f"{name}: {first:.4f} -> {last:.4f}"
     assert scores["steps"] == 80 and scores["psnr"] > 10 and (tmp_path / "metrics.json").is_file()
+    panel = plt.imread(tmp_path / "panels" / "step-000080.png")
+    assert panel.shape[1] > 3 * panel.shape[0] and panel.std() > 0.05  # five pictures side by side
+    rows = list(csv.DictReader(open(tmp_path / "csv" / "metrics.csv")))
+    assert [float(r["val/psnr"]) for r in rows if r.get("val/psnr")]
 
 
 def test_resume_continues_the_same_schedule(small_scene_dir, cache_root, tmp_path):

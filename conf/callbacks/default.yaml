@@ -6,3 +6,9 @@ checkpoint:
   every_n_train_steps: 1000
   save_last: true
   save_top_k: -1
+panel:  # a held-out view rendered as a panel (PNG, loggers) and its PSNR as val/psnr
+  _target_: pvlff.callbacks.HeldOutPanel
+  view: 0  # index into the scene's test split
+  every_n_steps: 500
+  dirpath: ${hydra:runtime.output_dir}/panels
+  chunk: ${eval_chunk}

@@ -96,6 +96,19 @@ class PanopticFieldModule(LightningModule):
     def rays_of(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         return camera_rays(self.intrinsics, self.poses[batch["frame"]], batch["uv"])
 
+    @torch.no_grad()
+    def render_image(self, frame: int, size: tuple[int, int], chunk: int) -> dict[str, torch.Tensor]:
+        """Render the whole view of camera `frame`: every output as [H, W, ...]."""
+        h, w = size
+        v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
+        uv = torch.stack([u, v], -1).reshape(-1, 2).to(self.poses)
+        pieces = []
+        for part in uv.split(chunk):
+            origins, dirs = self.rays_of({"frame": torch.full((len(part),), frame, device=uv.device), "uv": part})
+            out = self.render_rays(origins, dirs)
+            pieces.append({k: out[k] for k in ("rgb", "depth", "semantic", "instance") if k in out})
+        return {k: torch.cat([p[k] for p in pieces]).reshape(h, w, -1).squeeze(-1).cpu() for k in pieces[0]}
+
     # training --------------------------------------------------------------------------------
     def _density_at(self, unit_points: torch.Tensor) -> torch.Tensor:
         return torch.cat([self.field.geometry(chunk)[0] for chunk in unit_points.split(65536)])

@@ -63,26 +63,12 @@ def build_field(cfg: DictConfig, cube: SceneCube, semantic_dim: int) -> Panoptic
     )
 
 
-@torch.no_grad()
-def render_view(module: PanopticFieldModule, frame: int, size: tuple[int, int], chunk: int) -> dict[str, torch.Tensor]:
-    """Render a whole view of a training camera: every output as [H, W, ...]."""
-    h, w = size
-    v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
-    uv = torch.stack([u, v], -1).reshape(-1, 2)
-    pieces = []
-    for part in uv.split(chunk):
-        origins, dirs = module.rays_of({"frame": torch.full((len(part),), frame), "uv": part})
-        out = module.render_rays(origins, dirs)
-        pieces.append({k: out[k] for k in ("rgb", "depth", "semantic", "instance") if k in out})
-    return {k: torch.cat([p[k] for p in pieces]).reshape(h, w, -1).squeeze(-1) for k in pieces[0]}
-
-
 def held_out_scores(module: PanopticFieldModule, scene: Scene, chunk: int) -> dict:
     """Mean PSNR (dB) and depth error (m, valid pixels) over the scene's test views."""
     module.eval()
     psnrs, depth_err = [], []
     for frame in scene.split["test"]:
-        out = render_view(module, int(frame), scene.image_size, chunk)
+        out = module.render_image(int(frame), scene.image_size, chunk)
         gt = torch.from_numpy(scene.rgb[frame] / 255.0).float()
         psnrs.append(float(-10 * torch.log10(((out["rgb"] - gt) ** 2).mean())))
         valid = scene.depth[frame] > 0
