@@ -1,0 +1,139 @@
+"""Milliseconds per training step on the built-in scene, and its parts at the same sizes:
+hash encodings, MLPs, rendering (weights and compositing) and losses, forward and backward;
+samples per ray and peak RAM.
+
+Usage: .venv/bin/python benchmarks/train_step.py [hydra overrides for pvlff-train ...]
+(default: experiment=builtin_cpu on outputs/scenes/room-s0 with its precomputed teachers).
+Prints a table and writes benchmarks/results/train_step.json.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import resource
+import sys
+import time
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+from hydra.utils import instantiate
+from omegaconf import OmegaConf
+
+from data_modules.ray_batches import RayBatchSampler, RaySettings
+from data_modules.teacher_cache import scene_fingerprint
+from pvlff.bounds import SceneCube
+from pvlff.config import config_dir
+from pvlff.field import spherical_harmonics
+from pvlff.losses import contrastive_loss, semantic_loss
+from pvlff.module import PanopticFieldModule
+from pvlff.rendering import composite, render_weights, stratified_bins
+from pvlff.train import build_field, open_teacher
+
+
+def timed(fn, repeats: int) -> float:
+    fn()
+    start = time.perf_counter()
+    for _ in range(repeats):
+        fn()
+    return (time.perf_counter() - start) / repeats * 1000
+
+
+def main(overrides: list[str]) -> dict:
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose(config_name="train", overrides=["experiment=builtin_cpu", *overrides])
+    scene = instantiate(cfg.data.reader)
+    fp = scene_fingerprint(scene)
+    features, masks = open_teacher(cfg, "vl", scene, fp), open_teacher(cfg, "instance", scene, fp)
+    train = scene.split["train"]
+    cube = SceneCube.of_scene(scene, train, cfg.model.cube_scale, cfg.model.bounds_pixel_stride)
+    field = build_field(cfg, cube, features.shape[2] if features is not None else 0)
+    sampler = RayBatchSampler(scene, features, masks, RaySettings(**cfg.data.rays), train)
+    module = PanopticFieldModule(
+        field,
+        instantiate(cfg.model.occupancy),
+        cube,
+        torch.from_numpy(scene.intrinsics),
+        torch.from_numpy(scene.poses),
+        sampler.num_masks,
+        OmegaConf.to_container(cfg.model.sampling),
+        cfg.model.semantic_rendering,
+        cfg.model.background,
+        OmegaConf.to_container(cfg.model.losses, resolve=True),
+        OmegaConf.to_container(cfg.model.slow_center),
+        instantiate(cfg.model.optimizer),
+        instantiate(cfg.model.scheduler),
+    )
+    module.log = lambda *args, **kwargs: None  # no trainer here
+    steps_done = {"n": cfg.model.sampling.warmup_steps}  # time the steady state, after the warm-up
+    type(module).global_step = property(lambda self: steps_done["n"])
+    optimizer = module.configure_optimizers()["optimizer"]
+    rng = np.random.default_rng(0)
+    module.occupancy.update(module._density_at)
+
+    def step():
+        batch = sampler.sample(rng)
+        loss = module.training_step(batch, 0)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        module.on_train_batch_end(None, batch, 0)
+        steps_done["n"] += 1
+
+    repeats = 5
+    parts = {"step": timed(step, repeats), "batch sampling": timed(lambda: sampler.sample(rng), repeats)}
+    rays = cfg.data.rays.images_per_step * cfg.data.rays.groups_per_image * cfg.data.rays.group_size
+    s = cfg.model.sampling
+    samples = s.importance_samples + s.uniform_samples
+    n = rays * samples
+    x = torch.rand(n, 3)
+    parts["encoding HHE_1"] = timed(lambda: field.hhe_1(x).square().sum().backward(), repeats)
+    if field.hhe_2 is not None:
+        parts["encoding HHE_2"] = timed(lambda: field.hhe_2(x).square().sum().backward(), repeats)
+    enc = field.hhe_1(x).detach()
+    geo = torch.randn(n, cfg.model.geo_feat_dim)
+    dirs = torch.nn.functional.normalize(torch.randn(n, 3), dim=-1)
+    parts["density + colour MLPs"] = timed(
+        lambda: (
+            field.density(enc).sum() + field.color(torch.cat([spherical_harmonics(dirs), geo], -1)).sum()
+        ).backward(),
+        repeats,
+    )
+    edges = stratified_bins(torch.zeros(rays), torch.ones(rays), samples, True)
+    sigma = torch.rand(rays, samples, requires_grad=True)
+    values = torch.rand(rays, samples, 3 + 8, requires_grad=True)
+    parts["rendering (weights, composite)"] = timed(
+        lambda: composite(render_weights(sigma, edges, torch.ones(rays)), values).sum().backward(), repeats
+    )
+    if field.semantic is not None:
+        sem_in = torch.randn(rays, field.semantic_in_dim, requires_grad=True)
+        parts["semantic head (deferred) + loss"] = timed(
+            lambda: semantic_loss(field.semantic(sem_in), torch.randn(rays, field.semantic_dim)).backward(), repeats
+        )
+    groups = torch.randn(rays // 16, 16, 8, requires_grad=True)
+    parts["contrastive loss"] = timed(lambda: contrastive_loss(groups, 0.1).backward(), repeats)
+    result = {
+        "benchmark": "train_step",
+        "date": date.today().isoformat(),
+        "machine": f"{platform.machine()}, torch {torch.__version__}, {torch.get_num_threads()} threads",
+        "overrides": ["experiment=builtin_cpu", *overrides],
+        "rays_per_step": rays,
+        "samples_per_ray": samples,
+        "ms": {k: round(v, 1) for k, v in parts.items()},
+        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+    }
+    print(f"{rays} rays x {samples} samples per step; peak RSS {result['peak_rss_mb']} MB")
+    print(f"{'part (forward + backward)':<36}{'ms':>9}")
+    for k, v in parts.items():
+        print(f"{k:<36}{v:>9.1f}")
+    out = Path(__file__).parent / "results" / "train_step.json"
+    out.parent.mkdir(exist_ok=True)
+    out.write_text(json.dumps(result, indent=1))
+    return result
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
