@@ -9,6 +9,8 @@ data:
 model:
   hhe:
     grid:
+      levels: 8  # 8 x 4 features: the same 32-d output as 16 x 2, 23% faster a step
+      features_per_level: 4
       log2_table_size: 16
   finest_cell_m: 0.04
   sampling:
@@ -17,9 +19,9 @@ model:
     importance_samples: 16
     uniform_samples: 4
   scheduler:
-    step_size: 500
+    step_size: 650
 trainer:
-  max_steps: 1500
+  max_steps: 1900
   log_every_n_steps: 25
 callbacks:
   checkpoint:
