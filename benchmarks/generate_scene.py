@@ -6,16 +6,14 @@ Prints a table and writes benchmarks/results/generate_scene.json.
 
 from __future__ import annotations
 
-import json
-import platform
 import sys
 import tempfile
 import time
-from datetime import date
 from pathlib import Path
 
 import numpy as np
 from hydra import compose, initialize_config_dir
+from results_file import write_result
 
 from data_modules.camera import intrinsics_from_fov
 from data_modules.classes import ClassSet
@@ -66,9 +64,6 @@ def main(overrides: list[str]) -> dict:
         timings["read"] = time.perf_counter() - t
 
     result = {
-        "benchmark": "generate_scene",
-        "date": date.today().isoformat(),
-        "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, python {platform.python_version()}",
         "overrides": overrides,
         "views": sc.num_views,
         "image": [w, h],
@@ -85,10 +80,7 @@ def main(overrides: list[str]) -> dict:
         f"{sc.num_views} views at {w}x{h}, {len(room.boxes.parts)} parts in {len(room.objects)} objects, "
         f"{len(points.xyz)} points; {result['seconds_per_view_render']:.3f} s per view"
     )
-    out = Path(__file__).parent / "results" / "generate_scene.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
-    return result
+    return write_result("generate_scene", result)
 
 
 if __name__ == "__main__":

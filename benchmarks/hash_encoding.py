@@ -6,13 +6,10 @@ Prints a table and writes benchmarks/results/hash_encoding.json.
 
 from __future__ import annotations
 
-import json
-import platform
 import time
-from datetime import date
-from pathlib import Path
 
 import torch
+from results_file import write_result
 
 from pvlff.encoding import HashGridEncoding
 
@@ -53,18 +50,7 @@ def main() -> dict:
     print(f"{'table':>8}{'points':>9}{'fast Mpts/s':>13}{'autograd Mpts/s':>17}")
     for r in rows:
         print(f"{'2^' + str(r['log2_table']):>8}{r['points']:>9}{r['fast_mpts_s']:>13.3f}{r['autograd_mpts_s']:>17.3f}")
-    result = {
-        "benchmark": "hash_encoding",
-        "date": date.today().isoformat(),
-        "machine": f"{platform.machine()}, torch {torch.__version__}, {torch.get_num_threads()} threads",
-        "levels": 16,
-        "features_per_level": 2,
-        "rows": rows,
-    }
-    out = Path(__file__).parent / "results" / "hash_encoding.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
-    return result
+    return write_result("hash_encoding", {"levels": 16, "features_per_level": 2, "rows": rows})
 
 
 if __name__ == "__main__":

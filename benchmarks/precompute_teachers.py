@@ -9,15 +9,14 @@ benchmarks/results/precompute_teachers.json.
 from __future__ import annotations
 
 import json
-import platform
 import sys
 import tempfile
 import time
-from datetime import date
 from pathlib import Path
 
 import numpy as np
 from hydra import compose, initialize_config_dir
+from results_file import write_result
 
 from data_modules.readers.builtin import read_scene
 from data_modules.teacher_cache import MaskCache, scene_fingerprint
@@ -74,19 +73,8 @@ def main(scene_dir: Path) -> dict:
     for r in rows:
         extra = {k: v for k, v in r.items() if k not in ("teacher", "kind", "seconds_per_frame", "bytes_per_frame")}
         print(f"{r['teacher']:<16}{r['kind']:<10}{r['seconds_per_frame']:>9.4f}{r['bytes_per_frame']:>13}  {extra}")
-    result = {
-        "benchmark": "precompute_teachers",
-        "date": date.today().isoformat(),
-        "machine": f"{platform.machine()}, python {platform.python_version()}",
-        "scene": str(scene_dir),
-        "frames": scene.num_frames,
-        "image": list(scene.image_size),
-        "teachers": rows,
-    }
-    out = Path(__file__).parent / "results" / "precompute_teachers.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
-    return result
+    figures = {"scene": str(scene_dir), "frames": scene.num_frames, "image": list(scene.image_size), "teachers": rows}
+    return write_result("precompute_teachers", figures)
 
 
 if __name__ == "__main__":

@@ -9,19 +9,16 @@ Prints a table and writes benchmarks/results/train_step.json.
 
 from __future__ import annotations
 
-import json
-import platform
 import resource
 import sys
 import time
-from datetime import date
-from pathlib import Path
 
 import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from omegaconf import OmegaConf
+from results_file import write_result
 
 from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.teacher_cache import scene_fingerprint
@@ -116,9 +113,6 @@ def main(overrides: list[str]) -> dict:
     groups = torch.randn(rays // 16, 16, 8, requires_grad=True)
     parts["contrastive loss"] = timed(lambda: contrastive_loss(groups, 0.1).backward(), repeats)
     result = {
-        "benchmark": "train_step",
-        "date": date.today().isoformat(),
-        "machine": f"{platform.machine()}, torch {torch.__version__}, {torch.get_num_threads()} threads",
         "overrides": ["experiment=builtin_cpu", *overrides],
         "rays_per_step": rays,
         "samples_per_ray": samples,
@@ -129,10 +123,7 @@ def main(overrides: list[str]) -> dict:
     print(f"{'part (forward + backward)':<36}{'ms':>9}")
     for k, v in parts.items():
         print(f"{k:<36}{v:>9.1f}")
-    out = Path(__file__).parent / "results" / "train_step.json"
-    out.parent.mkdir(exist_ok=True)
-    out.write_text(json.dumps(result, indent=1))
-    return result
+    return write_result("train_step", result)
 
 
 if __name__ == "__main__":
