@@ -82,3 +82,11 @@ def test_a_cache_of_another_scene_is_refused(small_scene, caches):
     other = dataclasses.replace(small_scene, rgb=small_scene.rgb[::-1].copy())
     with pytest.raises(CacheError, match="computed for another scene"):
         RayBatchSampler(other, features, masks, SETTINGS, other.split["train"])
+
+
+def test_masks_of_the_wrong_size_are_refused(small_scene, caches):
+    features, masks = caches
+    wrong = copy.copy(masks)
+    wrong.image_size = (10, 12)
+    with pytest.raises(CacheError, match=r"masks are \(10, 12\), the scene's images \(36, 48\)"):
+        RayBatchSampler(small_scene, features, wrong, SETTINGS, small_scene.split["train"])
