@@ -59,7 +59,7 @@ def test_sample_pdf_puts_samples_where_the_weight_is():
 
 
 def test_occupancy_grid_finds_the_surface_and_samples_near_it():
-    grid = OccupancyGrid(resolution=16, decay=0.95, points_per_cell=2)
+    grid = OccupancyGrid(resolution=16, decay=0.95, points_per_cell=2, refresh_fraction=1.0)
     grid.update(lambda p: torch.where((p[:, 2] > 0.6) & (p[:, 2] < 0.7), 100.0, 0.0))  # a slab at z in [0.6, 0.7]
     assert grid.density[:, :, 10].min() > 0 and grid.density[:, :, :9].max() == 0
     origins = torch.tensor([[0.5, 0.5, 0.05], [0.3, 0.6, 0.05]])
@@ -70,3 +70,11 @@ def test_occupancy_grid_finds_the_surface_and_samples_near_it():
     assert ((z > 0.55) & (z < 0.75)).float().mean() > 0.6  # most samples on the slab
     grid.update(lambda p: torch.zeros(len(p)))  # the slab fades by the decay, not at once
     assert grid.density[:, :, 10].min() > 50
+
+
+def test_occupancy_refresh_measures_a_fraction_of_the_cells_and_decays_all():
+    grid = OccupancyGrid(resolution=8, decay=0.5, points_per_cell=1, refresh_fraction=0.25)
+    grid.update(lambda p: torch.ones(len(p)))  # the first refresh measures every cell
+    assert (grid.density == 1).all()
+    grid.update(lambda p: torch.full((len(p),), 3.0))
+    assert (grid.density == 3).sum() == 128 and (grid.density == 0.5).sum() == 512 - 128

@@ -39,6 +39,7 @@ occupancy:
   resolution: 64
   decay: 0.95
   points_per_cell: 1
+  refresh_fraction: 0.25  # cells re-measured per refresh (all decay); a full refresh costs ~0.5 s here
 losses:
   weights: {rgb: 1.0, depth: 0.1, semantic: 0.5, contrastive: 0.1}
   min_depth: 0.01

@@ -19,23 +19,31 @@ from pvlff.rendering import render_weights, sample_pdf, stratified_bins
 
 
 class OccupancyGrid(nn.Module):
-    def __init__(self, resolution: int, decay: float, points_per_cell: int):
+    def __init__(self, resolution: int, decay: float, points_per_cell: int, refresh_fraction: float):
         super().__init__()
         self.resolution, self.decay, self.points_per_cell = resolution, decay, points_per_cell
+        self.refresh_fraction = refresh_fraction
         self.register_buffer("density", torch.zeros(resolution, resolution, resolution))
         self.register_buffer("updates", torch.zeros((), dtype=torch.long))
 
     @torch.no_grad()
     def update(self, density_fn: Callable[[torch.Tensor], torch.Tensor]) -> None:
-        """Refresh every cell with the density at random points inside it; density_fn maps
-        normalised points [P, 3] in [0, 1]^3 to densities [P]."""
+        """Decay every cell, then refresh a random `refresh_fraction` of them (all of them the
+        first time) with the density at random points inside; density_fn maps normalised points
+        [P, 3] in [0, 1]^3 to densities [P]."""
         r = self.resolution
-        cells = torch.stack(torch.meshgrid(*[torch.arange(r)] * 3, indexing="ij"), -1).reshape(-1, 3)
+        total = r**3
+        first = self.updates == 0
+        count = total if first else max(1, round(self.refresh_fraction * total))
+        flat_ids = torch.arange(total) if count == total else torch.randperm(total)[:count]
+        cells = torch.stack([flat_ids // (r * r), (flat_ids // r) % r, flat_ids % r], -1)
         cells = cells.repeat_interleave(self.points_per_cell, 0).to(self.density)
         points = (cells + torch.rand_like(cells)) / r
-        new = density_fn(points).reshape(-1, self.points_per_cell).amax(1).reshape(r, r, r)
-        decay = self.decay if self.updates > 0 else 0.0
-        self.density.copy_(torch.maximum(self.density * decay, new))
+        new = density_fn(points).reshape(-1, self.points_per_cell).amax(1)
+        flat = self.density.view(-1)
+        if not first:
+            flat.mul_(self.decay)
+        flat[flat_ids] = torch.maximum(flat[flat_ids], new)
         self.updates += 1
 
     def lookup(self, points: torch.Tensor) -> torch.Tensor:
