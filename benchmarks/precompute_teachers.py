@@ -30,7 +30,8 @@ def mask_coverage(scene, masks: MaskCache) -> dict:
     """Mean over GT instances (per frame, void and structure included) of the best IoU with any mask."""
     best, weights = [], []
     for i in range(scene.num_frames):
-        m = masks.frame(i).reshape(len(masks.packed(i)), -1)
+        m = masks.frame(i)
+        m = m.reshape(len(m), -1)
         inst = scene.instance[i].ravel()
         for g in np.unique(inst[inst > 0]):
             gt = inst == g

@@ -163,11 +163,15 @@ class MaskCache(_Entry):
         return self._load(index)
 
     def frame(self, index: int) -> np.ndarray:
-        h, w = self.image_size
-        packed = self._load(index)
-        return np.unpackbits(packed, axis=1, count=h * w).reshape(len(packed), h, w).astype(bool)
+        return unpack_masks(self._load(index), self.image_size)
 
 
 def pack_masks(masks: np.ndarray) -> np.ndarray:
     """[M, H, W] bool -> [M, ceil(H*W/8)] uint8."""
     return np.packbits(masks.reshape(len(masks), -1), axis=1)
+
+
+def unpack_masks(packed: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
+    """[M, ceil(H*W/8)] uint8 -> [M, H, W] bool; the inverse of `pack_masks`."""
+    h, w = image_size
+    return np.unpackbits(packed, axis=1, count=h * w).reshape(len(packed), h, w).astype(bool)

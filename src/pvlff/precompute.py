@@ -14,7 +14,7 @@ from tqdm import tqdm
 
 from data_modules.atomic import atomic_file
 from data_modules.scene import Scene
-from data_modules.teacher_cache import CacheError, entry_path, open_writer, pack_masks, scene_fingerprint
+from data_modules.teacher_cache import CacheError, entry_path, open_writer, pack_masks, scene_fingerprint, unpack_masks
 from pvlff.teachers.preview import write_teacher_preview
 
 log = logging.getLogger(__name__)
@@ -93,8 +93,7 @@ def run_teacher(kind: str, teacher_cfg: DictConfig, scene: Scene, cfg: DictConfi
 def _unpacked(kind: str, stored: np.ndarray, scene: Scene) -> np.ndarray:
     if kind == "features":
         return np.asarray(stored, dtype=np.float32)
-    h, w = scene.image_size
-    return np.unpackbits(stored, axis=1, count=h * w).reshape(len(stored), h, w).astype(bool)
+    return unpack_masks(stored, scene.image_size)
 
 
 def precompute(cfg: DictConfig) -> dict[str, Path]:
