@@ -35,7 +35,7 @@ def main() -> dict:
     rows = []
     # (levels, features, log2 table, finest): the published layout at two table sizes, then builtin_cpu's
     for levels, feats, log2_t, finest in ((16, 2, 17, 512), (16, 2, 19, 512), (8, 4, 16, 250)):
-        enc = HashGridEncoding(levels, feats, log2_t, 16, finest, 1e-4)
+        enc = HashGridEncoding(levels, feats, log2_t, 16, finest, 1e-4, "torch")
         for points in (20480, 65536, 262144):
             repeats = max(2, 262144 // points)
             fast = throughput(lambda e, x: e(x), enc, points, repeats)

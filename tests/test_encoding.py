@@ -8,31 +8,41 @@ import math
 import pytest
 import torch
 
-from pvlff.encoding import FrequencyEncoding, HashGridEncoding, HybridHashEncoding, level_resolutions
+from pvlff.encoding import FrequencyEncoding, HashGridEncoding, HybridHashEncoding, level_scales
 
 
-def reference_encode(enc: HashGridEncoding, x: torch.Tensor, table_size: int) -> torch.Tensor:
-    """Point by point, level by level, corner by corner, with autograd doing the backward."""
+def reference_encode(enc: HashGridEncoding, x: torch.Tensor, table_size: int, base: int, finest: int) -> torch.Tensor:
+    """Point by point, level by level, corner by corner (tiny-cuda-nn's grid), with autograd
+    doing the backward."""
+    levels = enc.levels
+    # tiny-cuda-nn: scale = exp2f(level * log2(per_level_scale)) * base - 1, all in float32
+    log2_growth = torch.tensor(math.log2((finest / base) ** (1 / (levels - 1))), dtype=torch.float32)
+    f32 = [
+        torch.exp2(torch.tensor(float(level), dtype=torch.float32) * log2_growth) * base - 1 for level in range(levels)
+    ]
+    scales = [float(sc) for sc in f32]
+    res = [math.ceil(sc) + 1 for sc in scales]
+    rows_per_level = [min(math.ceil(r**3 / 8) * 8, table_size) for r in res]
+    offsets = [sum(rows_per_level[:level]) for level in range(levels)]
     rows = []
-    T = [min(table_size, (r + 1) ** 3) for r in enc.resolutions]
-    offsets = [sum(T[:level]) for level in range(len(T))]
     for p in range(len(x)):
         feats = []
-        for level, res in enumerate(enc.resolutions):
-            pos = [float(v) * (res - 1) for v in x[p].clamp(0, 1)]
-            base = [math.floor(v) for v in pos]
+        for level in range(levels):
+            pos = [float(v) * scales[level] + 0.5 for v in x[p].clamp(0, 1)]
+            base_corner = [math.floor(v) for v in pos]
             acc = torch.zeros(enc.features_per_level, dtype=enc.table.dtype)
             for bits in itertools.product((0, 1), repeat=3):
-                corner = [base[i] + bits[i] for i in range(3)]
+                corner = [base_corner[i] + bits[i] for i in range(3)]
                 weight = 1.0
                 for i in range(3):
-                    f = pos[i] - base[i]
+                    f = pos[i] - base_corner[i]
                     weight *= f if bits[i] else 1 - f
-                if (res + 1) ** 3 <= table_size:  # the whole grid fits: index it densely
-                    index = corner[0] + (res + 1) * (corner[1] + (res + 1) * corner[2])
+                r = res[level]
+                if r**3 <= table_size:  # the whole grid fits: index it densely
+                    index = corner[0] + r * (corner[1] + r * corner[2])
                 else:
                     index = (corner[0] * 1) ^ (corner[1] * 2654435761) ^ (corner[2] * 805459861)
-                acc = acc + weight * enc.table[offsets[level] + index % T[level]]
+                acc = acc + weight * enc.table[offsets[level] + index % rows_per_level[level]]
             feats.append(acc)
         rows.append(torch.cat(feats))
     return torch.stack(rows)
@@ -42,14 +52,14 @@ def reference_encode(enc: HashGridEncoding, x: torch.Tensor, table_size: int) ->
 def encoding():
     torch.manual_seed(0)
     # 6 levels from 4 to 96: the coarse ones dense, the fine ones hashed into 2^10 entries
-    return HashGridEncoding(6, 2, 10, 4, 96, init_scale=0.5).double()
+    return HashGridEncoding(6, 2, 10, 4, 96, init_scale=0.5, backend="torch").double()
 
 
 def test_resolutions_grow_geometrically_to_the_finest():
-    res = level_resolutions(16, 16, 1024)
-    assert res[0] == 16 and abs(res[-1] - 1024) <= 1
+    res = (level_scales(16, 16, 1024) + 1).tolist()
+    assert res[0] == pytest.approx(16) and res[-1] == pytest.approx(1024, rel=1e-5)
     ratios = [b / a for a, b in zip(res[:-1], res[1:], strict=True)]
-    assert max(ratios) - min(ratios) < 0.05
+    assert max(ratios) - min(ratios) < 1e-4
 
 
 def test_values_match_the_reference(encoding):
@@ -57,7 +67,7 @@ def test_values_match_the_reference(encoding):
     x[0] = 0.0
     x[1] = 1.0  # the far corner of the grid
     assert 0 < encoding.dense_levels < 6  # both index paths are exercised
-    torch.testing.assert_close(encoding(x), reference_encode(encoding, x, 2**10))
+    torch.testing.assert_close(encoding(x), reference_encode(encoding, x, 2**10, 4, 96))
 
 
 def test_gradients_match_the_reference(encoding):
@@ -66,7 +76,7 @@ def test_gradients_match_the_reference(encoding):
     (encoding(x) * upstream).sum().backward()
     fast = encoding.table.grad.clone()
     encoding.table.grad = None
-    (reference_encode(encoding, x, 2**10) * upstream).sum().backward()
+    (reference_encode(encoding, x, 2**10, 4, 96) * upstream).sum().backward()
     torch.testing.assert_close(fast, encoding.table.grad)
     assert fast.abs().sum() > 0
 
@@ -88,6 +98,45 @@ def test_interpolation_is_continuous_across_cells(encoding):
 
 
 def test_hybrid_encoding_width_is_reported():
-    hhe = HybridHashEncoding(HashGridEncoding(16, 2, 12, 16, 512, 1e-4), FrequencyEncoding(2))
+    hhe = HybridHashEncoding(HashGridEncoding(16, 2, 12, 16, 512, 1e-4, "torch"), FrequencyEncoding(2))
     assert hhe.out_dim == 44  # 16 x 2 hash features + 3 x 2 x 2 frequency features, as published
     assert hhe(torch.rand(7, 3)).shape == (7, 44)
+
+
+def test_an_unknown_backend_is_refused():
+    with pytest.raises(ValueError, match="torch or tcnn"):
+        HashGridEncoding(4, 2, 10, 4, 32, 1e-2, "cuda")
+
+
+def _tcnn_importable() -> bool:
+    try:
+        import tinycudann  # noqa: F401
+    except (ImportError, OSError):
+        return False
+    return True
+
+
+@pytest.mark.skipif(_tcnn_importable(), reason="tiny-cuda-nn is installed here")
+def test_the_tcnn_backend_without_tiny_cuda_nn_says_what_is_missing():
+    with pytest.raises(ImportError, match="tiny-cuda-nn"):
+        HashGridEncoding(4, 2, 10, 4, 32, 1e-2, "tcnn")
+
+
+@pytest.mark.skipif(not (torch.cuda.is_available() and _tcnn_importable()), reason="needs CUDA and tiny-cuda-nn")
+@pytest.mark.parametrize("features", [2, 4])
+def test_tcnn_and_pvlff_agree_on_values_and_gradients(features):
+    torch.manual_seed(0)
+    enc = HashGridEncoding(8, features, 14, 16, 256, init_scale=0.5, backend="tcnn").cuda()
+    assert 0 < enc.dense_levels < 8
+    x = torch.rand(20000, 3, device="cuda")
+    upstream = torch.randn(20000, enc.out_dim, device="cuda")
+    outputs, grads = [], []
+    for points in (x, x.cpu()):  # tiny-cuda-nn on the GPU, pvlff's own path on the CPU
+        enc.table.grad = None
+        out = enc.to(points.device)(points)
+        (out * upstream.to(points.device)).sum().backward()
+        outputs.append(out.detach().cpu())
+        grads.append(enc.table.grad.cpu())
+    torch.testing.assert_close(outputs[0], outputs[1], atol=1e-5, rtol=1e-4)
+    torch.testing.assert_close(grads[0], grads[1], atol=1e-3, rtol=1e-3)
+    assert grads[1].abs().sum() > 0

@@ -10,7 +10,7 @@ from pvlff.field import PanopticField, spherical_harmonics, trunc_exp
 
 
 def _hhe():
-    return HybridHashEncoding(HashGridEncoding(4, 2, 10, 4, 32, 1e-2), FrequencyEncoding(2))
+    return HybridHashEncoding(HashGridEncoding(4, 2, 10, 4, 32, 1e-2, "torch"), FrequencyEncoding(2))
 
 
 def _field(feature_hhe: bool, decoupling: bool, semantic_dim: int, instance_dim: int) -> PanopticField:

@@ -1,4 +1,7 @@
 # The panoptic feature field and its training (published settings unless noted).
+# torch: pvlff's own hash grid everywhere; tcnn: tiny-cuda-nn's (the same function) for CUDA inputs,
+# pvlff's for CPU inputs, on one table: checkpoints move between the two.
+hash_backend: torch
 hhe_1:  # the reconstruction branch
   grid:
     _target_: pvlff.encoding.HashGridEncoding
@@ -8,6 +11,7 @@ hhe_1:  # the reconstruction branch
     base_resolution: 16
     finest_resolution: null  # null: the scene cube's side / finest_cell_m (not the published 524,288)
     init_scale: 1.0e-4
+    backend: ${model.hash_backend}
   frequency:
     _target_: pvlff.encoding.FrequencyEncoding
     frequencies: 2
@@ -21,6 +25,7 @@ hhe_2:  # the feature branch (published: the same as HHE_1)
     base_resolution: 16
     finest_resolution: null  # null: the scene cube's side / finest_cell_m (not the published 524,288)
     init_scale: 1.0e-4
+    backend: ${model.hash_backend}
   frequency:
     _target_: pvlff.encoding.FrequencyEncoding
     frequencies: 2

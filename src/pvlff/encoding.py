@@ -19,12 +19,18 @@ from torch import nn
 _PRIMES = (1, 2654435761, 805459861)
 
 
-def level_resolutions(levels: int, base_resolution: int, finest_resolution: int) -> list[int]:
-    """Grid resolution of each level, growing geometrically from base to finest."""
+def growth_factor(levels: int, base_resolution: int, finest_resolution: int) -> float:
+    """instant-ngp's per-level scale: resolutions grow by it from base to finest."""
     if levels == 1:
-        return [base_resolution]
-    growth = math.exp((math.log(finest_resolution) - math.log(base_resolution)) / (levels - 1))
-    return [int(math.floor(base_resolution * growth**level)) for level in range(levels)]
+        return 1.0
+    return math.exp((math.log(finest_resolution) - math.log(base_resolution)) / (levels - 1))
+
+
+def level_scales(levels: int, base_resolution: int, finest_resolution: int) -> torch.Tensor:
+    """[L] float32 scale of each level, base * growth^l - 1, in tiny-cuda-nn's float32 arithmetic
+    (so that both backends place the same cells)."""
+    log2_growth = torch.tensor(math.log2(growth_factor(levels, base_resolution, finest_resolution)))
+    return torch.exp2(torch.arange(levels, dtype=torch.float32) * log2_growth) * base_resolution - 1.0
 
 
 class _GatherInterpolate(torch.autograd.Function):
@@ -64,11 +70,59 @@ def _lo_hi(lo: torch.Tensor, step) -> torch.Tensor:
     return torch.stack([lo, lo + step])
 
 
+class TcnnGrid:
+    """tiny-cuda-nn's HashGrid for CUDA inputs: the same function as HashGridEncoding's own path
+    (same cells, hashing and row layout), computed on the HashGridEncoding's table, so that a
+    checkpoint is the same for both backends. The native module binds to the current CUDA device
+    when first called and is rebuilt after copying (the EMA branch is a deep copy)."""
+
+    def __init__(self, grid: HashGridEncoding, base_resolution: int, log2_table_size: int, finest_resolution: int):
+        try:
+            import tinycudann  # noqa: F401 (imported here to fail early, with the reason)
+        except (ImportError, OSError) as err:  # tinycudann raises OSError where it finds no CUDA
+            raise ImportError(
+                "hash grid backend 'tcnn' needs tiny-cuda-nn's PyTorch bindings "
+                f"(bindings/torch of NVlabs/tiny-cuda-nn, built for this GPU): {err}"
+            ) from err
+        self.config = {
+            "otype": "HashGrid",
+            "n_levels": grid.levels,
+            "n_features_per_level": grid.features_per_level,
+            "log2_hashmap_size": log2_table_size,
+            "base_resolution": base_resolution,
+            "per_level_scale": growth_factor(grid.levels, base_resolution, finest_resolution),
+            "interpolation": "Linear",
+        }
+        self.rows = grid.table.shape[0]
+        self.module = None
+
+    def __getstate__(self) -> dict:
+        return {"config": self.config, "rows": self.rows, "module": None}
+
+    def __call__(self, x: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
+        """[P, 3] CUDA points in [0, 1]^3 -> [P, L * F] float32, gradients to table [E, F]."""
+        if self.module is None:
+            import tinycudann
+
+            module = tinycudann.Encoding(3, self.config, dtype=torch.float32)
+            if module.params.numel() != table.numel():
+                raise RuntimeError(
+                    f"tiny-cuda-nn lays out {module.params.numel()} grid values, pvlff {table.numel()}: "
+                    "this tiny-cuda-nn version places its grid differently"
+                )
+            del module.params  # the HashGridEncoding's table is the parameter
+            self.module = module
+        self.module.params = table.reshape(-1)
+        return self.module(x.clamp(0.0, 1.0))
+
+
 class HashGridEncoding(nn.Module):
     """Multiresolution hash grid: [P, 3] points in [0, 1]^3 -> [P, levels * features_per_level].
 
-    A level whose grid fits its table is indexed densely (no collisions); finer levels hash
-    their corners with the primes of instant-ngp into 2^log2_table_size entries. Indices and
+    tiny-cuda-nn's grid exactly: level l scales points by base * growth^l - 1 and shifts them
+    half a cell; a level whose grid fits its table is indexed densely (no collisions); finer levels
+    hash their corners with the primes of instant-ngp into 2^log2_table_size entries. With
+    backend="tcnn", CUDA inputs go through tiny-cuda-nn (the same function) and CPU inputs here. Indices and
     trilinear weights are built per axis and combined by broadcasting (no [P, L, 8, 3] tensor),
     in int32 arithmetic (hash products wrap as in instant-ngp's uint32; only the low bits are kept).
     """
@@ -81,23 +135,28 @@ class HashGridEncoding(nn.Module):
         base_resolution: int,
         finest_resolution: int,
         init_scale: float,
+        backend: str,
     ):
         super().__init__()
-        self.resolutions = level_resolutions(levels, base_resolution, finest_resolution)
+        if backend not in ("torch", "tcnn"):
+            raise ValueError(f"hash grid backend must be torch or tcnn, got {backend!r}")
+        scales = level_scales(levels, base_resolution, finest_resolution)
+        # tiny-cuda-nn's grid: level l has ceil(scale) + 1 vertices a side, dense while they fit the
+        # table (rows padded to a multiple of 8), hashed beyond
+        self.resolutions = [math.ceil(float(sc)) + 1 for sc in scales]
         table_size = 2**log2_table_size
-        sizes = [min(table_size, (r + 1) ** 3) for r in self.resolutions]
-        dense = [(r + 1) ** 3 <= table_size for r in self.resolutions]
+        dense = [r**3 <= table_size for r in self.resolutions]
         if dense != sorted(dense, reverse=True):
             raise ValueError("level resolutions must grow, so that dense levels come first")
+        sizes = [min(-(-(r**3) // 8) * 8, table_size) for r in self.resolutions]
         self.dense_levels = sum(dense)
         offsets = [0]
         for size in sizes[:-1]:
             offsets.append(offsets[-1] + size)
         self.register_buffer("_offsets", torch.tensor(offsets, dtype=torch.int32), persistent=False)
-        self.register_buffer("_res", torch.tensor(self.resolutions, dtype=torch.float32), persistent=False)
-        self.register_buffer(
-            "_stride", torch.tensor([r + 1 for r in self.resolutions], dtype=torch.int32), persistent=False
-        )
+        self.register_buffer("_scales", scales, persistent=False)
+        self.register_buffer("_sizes", torch.tensor(sizes, dtype=torch.int32), persistent=False)
+        self.register_buffer("_stride", torch.tensor(self.resolutions, dtype=torch.int32), persistent=False)
         self.register_buffer(
             "_primes",
             torch.tensor([p - 2**32 if p >= 2**31 else p for p in _PRIMES], dtype=torch.int32),
@@ -106,6 +165,8 @@ class HashGridEncoding(nn.Module):
         self.hash_mask = table_size - 1
         self.table = nn.Parameter(torch.empty(sum(sizes), features_per_level).uniform_(-init_scale, init_scale))
         self.levels, self.features_per_level = levels, features_per_level
+        self.backend = backend
+        self._tcnn = TcnnGrid(self, base_resolution, log2_table_size, finest_resolution) if backend == "tcnn" else None
 
     @property
     def out_dim(self) -> int:
@@ -113,7 +174,8 @@ class HashGridEncoding(nn.Module):
 
     def indices_and_weights(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Table rows [8, L, P] (int64) and trilinear weights [8, L, P] of points x [P, 3]."""
-        pos = x.clamp(0.0, 1.0).t().unsqueeze(1) * (self._res - 1).to(x.dtype).view(1, -1, 1)  # [3, L, P]
+        scales = self._scales.to(x.dtype).view(1, -1, 1)
+        pos = x.clamp(0.0, 1.0).t().unsqueeze(1) * scales + 0.5  # [3, L, P], tiny-cuda-nn's half-cell offset
         cell = pos.floor()
         frac = pos - cell
         w = _outer(*(torch.stack([1 - f, f]) for f in frac), torch.mul)
@@ -121,6 +183,8 @@ class HashGridEncoding(nn.Module):
         d = self.dense_levels
         s = self._stride[:d].view(-1, 1)
         dense = _outer(_lo_hi(bx[:d], 1), _lo_hi(by[:d] * s, s), _lo_hi(bz[:d] * (s * s), s * s), torch.add)
+        # the last cell's far corner wraps around the level's rows, as in tiny-cuda-nn
+        dense = torch.remainder(dense, self._sizes[:d].view(1, -1, 1))
         p = self._primes
         hashed = _outer(
             _lo_hi(bx[d:] * p[0], p[0]), _lo_hi(by[d:] * p[1], p[1]), _lo_hi(bz[d:] * p[2], p[2]), torch.bitwise_xor
@@ -129,6 +193,8 @@ class HashGridEncoding(nn.Module):
         return idx.long(), w
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
+        if self._tcnn is not None and x.is_cuda:
+            return self._tcnn(x, self.table)
         idx, w = self.indices_and_weights(x)
         out = _GatherInterpolate.apply(self.table, idx, w.to(self.table.dtype))  # [L, P, F]
         return out.permute(1, 0, 2).reshape(len(x), self.out_dim)
