@@ -12,7 +12,9 @@ from data_modules.procedural.layout import Room
 from data_modules.procedural.renderer import render_view
 from data_modules.procedural.textures import Material
 
-RENDER = OmegaConf.create({"ambient": 0.2, "falloff": 0.0, "shadows": True, "shadow_offset": 1e-4, "gamma": 2.2})
+RENDER = OmegaConf.create(
+    {"ambient": 0.2, "falloff": 0.0, "shadows": True, "shadow_offset": 1e-4, "gamma": 2.2, "texture_samples": 1}
+)
 
 
 def _room(boxes: Boxes, classes: list[int]) -> Room:
@@ -107,3 +109,34 @@ def test_project_inverts_backproject():
     np.testing.assert_allclose(uv[..., 0], u + 0.5, atol=1e-9)  # pixel centres at +0.5
     np.testing.assert_allclose(uv[..., 1], v + 0.5, atol=1e-9)
     np.testing.assert_allclose(z, depth, atol=1e-9)
+
+
+def _textured_wall(kind: str, scale: float) -> Room:
+    room = _room(_wall_at(3.0), [1])
+    room.materials[0] = Material(kind, (0.9, 0.9, 0.9), (0.1, 0.1, 0.1), scale, 0)
+    return room
+
+
+def _wall_view(room: Room, texture_samples: int) -> np.ndarray:
+    K = intrinsics_from_fov(64, 48, 90.0)  # a pixel covers about 9.4 cm of the wall at 3 m
+    pose = look_at(np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 1.0]), np.array([0.0, 0.0, 1.0]))
+    cfg = OmegaConf.merge(RENDER, {"texture_samples": texture_samples})
+    return render_view(room, K, pose, 48, 64, 0, cfg)["rgb"].astype(float)
+
+
+def test_a_pattern_finer_than_a_pixel_is_averaged_not_aliased():
+    room = _textured_wall("checker", 0.02)  # 2 cm squares, ~5 per pixel
+    point, filtered = _wall_view(room, 1), _wall_view(room, 4)
+    # point sampling picks one square per pixel: dark and light pixels at random
+    assert point.std() > 40
+    # the footprint holds many squares: pixels near their mean, with the same lighting
+    assert filtered.std() < point.std() / 3
+    assert abs(filtered.mean() - point.mean()) < 15
+
+
+def test_a_pattern_coarser_than_a_pixel_keeps_its_edges():
+    room = _textured_wall("checker", 1.0)  # 1 m squares, ~10 pixels a side
+    point, filtered = _wall_view(room, 1), _wall_view(room, 4)
+    diff = np.abs(point - filtered).max(-1)
+    assert np.median(diff) <= 1  # inside the squares only the smooth grain moves, by a level or so
+    assert (diff > 4).mean() < 0.25  # only pixels on square edges blend

@@ -59,6 +59,7 @@ render:
   falloff: 0.08  # irradiance / (1 + falloff * distance^2)
   shadows: true
   shadow_offset: 1.0e-4
+  texture_samples: 3  # per axis: textures averaged over a 3 x 3 grid in each pixel's footprint (1: point sampled)
   gamma: 2.2
 trajectory:
   eye_height: [1.0, 1.8]

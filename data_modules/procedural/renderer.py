@@ -33,14 +33,45 @@ def labels(room: Room, part: np.ndarray, void_id: int) -> tuple[np.ndarray, np.n
     return semantic, instance
 
 
-def shade(room: Room, points: np.ndarray, part: np.ndarray, cfg) -> np.ndarray:
-    """[R, 3] linear radiance of hit points [R, 3] on parts [R] (all >= 0)."""
-    local, axis, normal = surface_frame(room.boxes.parts, points, part)
-    uv = np.take_along_axis(local, _FACE_UV[axis], axis=1)
-    base = np.empty_like(points)
-    for p in np.unique(part):
-        sel = part == p
+def footprint_offsets(samples: int) -> np.ndarray:
+    """[S*S, 2] sub-pixel offsets (pixels) of a samples x samples grid centred in the pixel."""
+    steps = (np.arange(samples) + 0.5) / samples - 0.5
+    return np.stack(np.meshgrid(steps, steps, indexing="ij"), -1).reshape(-1, 2)
+
+
+def filtered_albedo(room: Room, origins, dirs, du, dv, points, part, axis, normal, samples: int) -> np.ndarray:
+    """[R, 3] albedo averaged over each pixel's footprint on the plane of its hit face.
+
+    A camera integrates over its pixel (and a rasteriser filters textures to the footprint); point
+    sampling would alias patterns finer than a pixel into noise that no view agrees with. The
+    sub-pixel rays (dirs + a du + b dv, a grid of offsets; du, dv [3] the direction's change per
+    pixel) meet the face's plane; only the texture is averaged, the geometry and the lighting stay
+    those of the pixel centre. Rays [R, 3], hit points [R, 3], parts, face axes [R], normals [R, 3].
+    """
+    offsets = footprint_offsets(samples)  # [S, 2]
+    offset_dist = (normal * (points - origins)).sum(-1)  # [R]
+    centre_t = offset_dist / (normal * dirs).sum(-1)
+    sub = dirs + offsets[:, :1, None] * du + offsets[:, 1:, None] * dv  # [S, R, 3]
+    cos = (normal * sub).sum(-1)
+    t = offset_dist / np.where(cos == 0, 1e-12, cos)  # [S, R]
+    # a sub-ray that misses the plane or meets it past 4x the centre's distance (grazing) takes
+    # the centre's point
+    ok = (t > 0) & (t < 4 * centre_t)
+    hits = np.where(ok[..., None], origins + t[..., None] * sub, points).reshape(-1, 3)
+    parts = np.tile(part, len(offsets))
+    local = room.boxes.parts.to_local(hits, parts) + room.boxes.parts.half[parts]
+    uv = np.take_along_axis(local, _FACE_UV[np.tile(axis, len(offsets))], 1)
+    base = np.empty_like(hits)
+    order = np.argsort(parts, kind="stable")
+    ids, starts = np.unique(parts[order], return_index=True)
+    for p, sel in zip(ids, np.split(order, starts[1:]), strict=True):
         base[sel] = albedo(room.materials[p], uv[sel, 0], uv[sel, 1])
+    return base.reshape(len(offsets), -1, 3).mean(0)
+
+
+def shade(room: Room, points: np.ndarray, part: np.ndarray, base: np.ndarray, normal: np.ndarray, cfg) -> np.ndarray:
+    """[R, 3] linear radiance of hit points [R, 3] on parts [R] (all >= 0), albedo base [R, 3],
+    world normals [R, 3]."""
     irradiance = np.full(len(points), cfg.ambient)
     start = points + normal * cfg.shadow_offset
     for light, power in zip(room.lights, room.light_intensity, strict=True):
@@ -61,8 +92,12 @@ def render_view(room: Room, K: np.ndarray, pose: np.ndarray, height: int, width:
     origins, dirs, depth, part = cast(room, K, pose, height, width)
     hit = part >= 0
     radiance = np.zeros((len(part), 3))
-    points = origins[hit] + depth[hit, None] * dirs[hit]
-    radiance[hit] = shade(room, points, part[hit], cfg)
+    points, on = origins[hit] + depth[hit, None] * dirs[hit], part[hit]
+    _, axis, normal = surface_frame(room.boxes.parts, points, on)
+    # a pixel step moves a ray's direction (camera z = 1) by the camera's x / fx and y / fy axes
+    du, dv = pose[:3, 0] / K[0, 0], pose[:3, 1] / K[1, 1]
+    base = filtered_albedo(room, origins[hit], dirs[hit], du, dv, points, on, axis, normal, cfg.texture_samples)
+    radiance[hit] = shade(room, points, on, base, normal, cfg)
     rgb = np.clip(radiance, 0.0, 1.0) ** (1.0 / cfg.gamma)
     semantic, instance = labels(room, part, void_id)
     return {
