@@ -81,3 +81,9 @@ def test_paper_setting_of_each_dataset_composes(dataset, size, test_every, tmp_p
     assert cfg.trainer.max_steps == 20000 and cfg.trainer.precision == "bf16-mixed"
     assert cfg.data.rays.images_per_step * cfg.data.rays.groups_per_image * cfg.data.rays.group_size == 2048
     assert cfg.data.reader.class_map.startswith(str(config_dir()))
+
+
+def test_one_switch_sets_the_hash_backend_of_both_encodings():
+    cfg = compose_config("train", ["model.hash_backend=tcnn"])
+    assert cfg.model.hhe_1.grid.backend == "tcnn" and cfg.model.hhe_2.grid.backend == "tcnn"
+    assert compose_config("train", []).model.hhe_2.grid.backend == "torch"
