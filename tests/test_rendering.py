@@ -64,12 +64,32 @@ def test_occupancy_grid_finds_the_surface_and_samples_near_it():
     assert grid.density[:, :, 10].min() > 0 and grid.density[:, :, :9].max() == 0
     origins = torch.tensor([[0.5, 0.5, 0.05], [0.3, 0.6, 0.05]])
     dirs = torch.tensor([[0.0, 0.0, 1.0], [0.1, 0.0, 1.0]])
-    edges = grid.sample(origins, dirs, torch.zeros(2), torch.full((2,), 0.9), lambda p: p, 128, 24, 8, jitter=True)
+    edges = grid.sample(
+        origins, dirs, torch.zeros(2), torch.full((2,), 0.9), lambda p: p, 128, 24, 8, jitter=True, max_sigma=16.0
+    )
     assert edges.shape == (2, 33)
     z = origins[:, 2:] + midpoints(edges) * dirs[:, 2:]
     assert ((z > 0.55) & (z < 0.75)).float().mean() > 0.6  # most samples on the slab
     grid.update(lambda p: torch.zeros(len(p)))  # the slab fades by the decay, not at once
     assert grid.density[:, :, 10].min() > 50
+
+
+def test_capped_grid_density_spreads_samples_through_the_occupied_cell():
+    # a surface in the middle of the cell z in [0.625, 0.6875]: the whole cell reads as occupied
+    grid = OccupancyGrid(resolution=16, decay=0.95, points_per_cell=4, refresh_fraction=1.0)
+    grid.update(lambda p: torch.where(p[:, 2] > 0.656, 500.0, 0.0))
+    origins, dirs = torch.tensor([[0.5, 0.5, 0.05]]), torch.tensor([[0.0, 0.0, 1.0]])
+
+    def depths(max_sigma: float) -> torch.Tensor:
+        edges = grid.sample(
+            origins, dirs, torch.zeros(1), torch.full((1,), 0.9), lambda p: p, 256, 32, 0, False, max_sigma
+        )
+        return origins[0, 2] + midpoints(edges)[0]
+
+    # the full density stops the grid's ray at the cell's front face: every sample in front of the surface
+    assert (depths(float("inf")) > 0.656).float().mean() < 0.1
+    # capped so that one cell dims the ray to e^-1, samples reach the surface and the cells behind
+    assert (depths(16.0) > 0.656).float().mean() > 0.4
 
 
 def test_occupancy_refresh_measures_a_fraction_of_the_cells_and_decays_all():

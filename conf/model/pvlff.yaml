@@ -50,6 +50,9 @@ sampling:
   occupancy_every: 16
   dense_samples: 64
   probes: 256  # grid lookups per ray to place the importance samples
+  # the grid's density is capped so that this many occupied cells dim a ray to e^-1: importance
+  # samples spread over the first occupied cells (the surface lies somewhere inside them)
+  importance_depth_cells: 1.0
   importance_samples: 24
   uniform_samples: 8
   render_importance_samples: 48  # rendering whole views (panels, held-out scores, pvlff-eval)

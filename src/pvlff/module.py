@@ -67,6 +67,7 @@ class PanopticFieldModule(LightningModule):
             s[f"{key}importance_samples"],
             s[f"{key}uniform_samples"],
             self.training,
+            self.occupancy.resolution / (s["importance_depth_cells"] * 2 * self.cube.half),
         )
 
     def render_rays(self, origins: torch.Tensor, dirs: torch.Tensor) -> dict[str, torch.Tensor]:

@@ -63,13 +63,18 @@ class OccupancyGrid(nn.Module):
         samples: int,
         uniform: int,
         jitter: bool,
+        max_sigma: float,
     ) -> torch.Tensor:
         """[R, samples + uniform + 1] sorted bin edges: `samples` drawn from the grid's opacity
-        along each ray, `uniform` spread evenly, so empty-looking space is still visited."""
+        along each ray, `uniform` spread evenly, so empty-looking space is still visited.
+
+        The grid's density is capped at max_sigma (1/m): a cell holds a surface somewhere inside
+        it, and its full density would stop the ray at the cell's front face, piling every sample
+        there, in front of the surface (the field then learns a shell in front of it)."""
         probe_edges = stratified_bins(near, far, probes, jitter=False)
         mid = 0.5 * (probe_edges[:, 1:] + probe_edges[:, :-1])
         pts = origins[:, None] + mid[..., None] * dirs[:, None]
-        sigma = self.lookup(to_unit(pts))
+        sigma = self.lookup(to_unit(pts)).clamp(max=max_sigma)
         weights = render_weights(sigma, probe_edges, dirs.norm(dim=-1))
         drawn = sample_pdf(probe_edges, weights, samples, jitter)
         even = stratified_bins(near, far, uniform + 1, jitter)  # its `uniform` inner edges
