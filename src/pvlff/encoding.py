@@ -93,11 +93,10 @@ class TcnnGrid:
             "per_level_scale": growth_factor(grid.levels, base_resolution, finest_resolution),
             "interpolation": "Linear",
         }
-        self.rows = grid.table.shape[0]
         self.module = None
 
     def __getstate__(self) -> dict:
-        return {"config": self.config, "rows": self.rows, "module": None}
+        return {"config": self.config, "module": None}
 
     def __call__(self, x: torch.Tensor, table: torch.Tensor) -> torch.Tensor:
         """[P, 3] CUDA points in [0, 1]^3 -> [P, L * F] float32, gradients to table [E, F]."""
