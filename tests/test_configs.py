@@ -87,3 +87,11 @@ def test_one_switch_sets_the_hash_backend_of_both_encodings():
     cfg = compose_config("train", ["model.hash_backend=tcnn"])
     assert cfg.model.hhe_1.grid.backend == "tcnn" and cfg.model.hhe_2.grid.backend == "tcnn"
     assert compose_config("train", []).model.hhe_2.grid.backend == "torch"
+
+
+def test_paper_settings_decode_semantics_per_sample_and_the_cpu_default_defers():
+    assert (
+        compose_config("train", ["experiment=paper_replica", "data.root=/data"]).model.semantic_rendering
+        == "per_sample"
+    )
+    assert compose_config("train", ["experiment=builtin_cpu"]).model.semantic_rendering == "deferred"

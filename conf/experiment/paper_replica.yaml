@@ -16,5 +16,9 @@ data:
     images_per_step: 4
     groups_per_image: 32
     group_size: 16
+model:
+  # at a fixed step count per_sample scores higher (benchmarks/RESULTS.md: +2.7 mIoU at 800 steps);
+  # deferred, the default, costs half as much a step and suits a budget of minutes on a CPU
+  semantic_rendering: per_sample
 trainer:
   max_steps: 20000
