@@ -39,24 +39,24 @@ def footprint_offsets(samples: int) -> np.ndarray:
     return np.stack(np.meshgrid(steps, steps, indexing="ij"), -1).reshape(-1, 2)
 
 
-def filtered_albedo(room: Room, origins, dirs, du, dv, points, part, axis, normal, samples: int) -> np.ndarray:
+def filtered_albedo(room: Room, origins, dirs, du, dv, depth, part, axis, normal, samples: int) -> np.ndarray:
     """[R, 3] albedo averaged over each pixel's footprint on the plane of its hit face.
 
     A camera integrates over its pixel (and a rasteriser filters textures to the footprint); point
     sampling would alias patterns finer than a pixel into noise that no view agrees with. The
     sub-pixel rays (dirs + a du + b dv, a grid of offsets; du, dv [3] the direction's change per
     pixel) meet the face's plane; only the texture is averaged, the geometry and the lighting stay
-    those of the pixel centre. Rays [R, 3], hit points [R, 3], parts, face axes [R], normals [R, 3].
+    those of the pixel centre. Rays [R, 3] (camera z = 1), planar hit depths, parts, face axes [R], normals [R, 3].
     """
     offsets = footprint_offsets(samples)  # [S, 2]
+    points = origins + depth[:, None] * dirs
     offset_dist = (normal * (points - origins)).sum(-1)  # [R]
-    centre_t = offset_dist / (normal * dirs).sum(-1)
     sub = dirs + offsets[:, :1, None] * du + offsets[:, 1:, None] * dv  # [S, R, 3]
     cos = (normal * sub).sum(-1)
     t = offset_dist / np.where(cos == 0, 1e-12, cos)  # [S, R]
     # a sub-ray that misses the plane or meets it past 4x the centre's distance (grazing) takes
     # the centre's point
-    ok = (t > 0) & (t < 4 * centre_t)
+    ok = (t > 0) & (t < 4 * depth)
     hits = np.where(ok[..., None], origins + t[..., None] * sub, points).reshape(-1, 3)
     parts = np.tile(part, len(offsets))
     local = room.boxes.parts.to_local(hits, parts) + room.boxes.parts.half[parts]
@@ -96,7 +96,7 @@ def render_view(room: Room, K: np.ndarray, pose: np.ndarray, height: int, width:
     _, axis, normal = surface_frame(room.boxes.parts, points, on)
     # a pixel step moves a ray's direction (camera z = 1) by the camera's x / fx and y / fy axes
     du, dv = pose[:3, 0] / K[0, 0], pose[:3, 1] / K[1, 1]
-    base = filtered_albedo(room, origins[hit], dirs[hit], du, dv, points, on, axis, normal, cfg.texture_samples)
+    base = filtered_albedo(room, origins[hit], dirs[hit], du, dv, depth[hit], on, axis, normal, cfg.texture_samples)
     radiance[hit] = shade(room, points, on, base, normal, cfg)
     rgb = np.clip(radiance, 0.0, 1.0) ** (1.0 / cfg.gamma)
     semantic, instance = labels(room, part, void_id)
