@@ -54,8 +54,7 @@ def main(overrides: list[str]) -> dict:
         loss = module.training_step(batch, 0)
         optimizer.zero_grad()
         loss.backward()
-        optimizer.step()
-        module.on_train_batch_end(None, batch, 0)
+        module.optimizer_step(0, 0, optimizer)  # the optimizer's step, the step count and the EMA
 
     repeats = 5
     parts = {"step": timed(step, repeats), "batch sampling": timed(lambda: sampler.sample(rng), repeats)}

@@ -94,16 +94,16 @@ class RayBatchSampler:
         """Pixels [G, group_size, 2] and global mask ids [G] of one image's groups."""
         s = self.settings
         h, w = self.scene.image_size
-        masks = self.masks.frame(frame) if self.masks is not None else np.zeros((0, h, w), bool)
-        flat = masks.reshape(len(masks), h * w)
-        areas = flat.sum(1)
+        areas = self.masks.areas(frame) if self.masks is not None else np.zeros(0, np.int64)
         usable = np.flatnonzero((areas >= 2) & (areas < h * w))  # room for a positive and a negative
         if len(usable) == 0:
             pix = rng.integers(0, h * w, (s.groups_per_image, s.group_size))
             return np.stack(np.divmod(pix, w), -1), np.full(s.groups_per_image, -1)
         chosen = rng.choice(usable, s.groups_per_image, p=areas[usable] / areas[usable].sum())
+        picked, which = np.unique(chosen, return_inverse=True)  # unpack only the chosen masks
+        flat = self.masks.some(frame, picked).reshape(len(picked), h * w)
         pixels = np.empty((s.groups_per_image, s.group_size), dtype=np.int64)
-        for g, m in enumerate(chosen):
+        for g, m in enumerate(which):
             inside, outside = np.flatnonzero(flat[m]), np.flatnonzero(~flat[m])
             pixels[g, :2] = rng.choice(inside, 2, replace=len(inside) < 2)
             pixels[g, 2:] = rng.choice(outside, s.group_size - 2, replace=len(outside) < s.group_size - 2)

@@ -123,16 +123,19 @@ class _Entry:
         if self.meta.get("kind") != kind:
             raise CacheError(f"{self.path}: a {self.meta.get('kind')!r} entry, expected {kind!r}")
         self.frames: list[str] = self.meta["frames"]
+        self._maps: dict[int, np.ndarray] = {}  # opened once: a training step reads several frames
 
     def __len__(self) -> int:
         return len(self.frames)
 
     def _load(self, index: int) -> np.ndarray:
-        path = self.path / "frames" / f"{self.frames[index]}.npy"
-        try:
-            return np.load(path, mmap_mode="r")
-        except (OSError, ValueError) as e:
-            raise CacheError(f"{path}: cannot be read ({e})") from None
+        if index not in self._maps:
+            path = self.path / "frames" / f"{self.frames[index]}.npy"
+            try:
+                self._maps[index] = np.load(path, mmap_mode="r")
+            except (OSError, ValueError) as e:
+                raise CacheError(f"{path}: cannot be read ({e})") from None
+        return self._maps[index]
 
 
 class FeatureCache(_Entry):
@@ -157,6 +160,7 @@ class MaskCache(_Entry):
     def __init__(self, path: Path):
         super().__init__(path, "masks")
         self.image_size = tuple(self.meta["image_size"])  # (H, W)
+        self._areas: dict[int, np.ndarray] = {}
 
     def packed(self, index: int) -> np.ndarray:
         """[M, ceil(H*W/8)] uint8 (memory-mapped)."""
@@ -164,6 +168,16 @@ class MaskCache(_Entry):
 
     def frame(self, index: int) -> np.ndarray:
         return unpack_masks(self._load(index), self.image_size)
+
+    def some(self, index: int, which: np.ndarray) -> np.ndarray:
+        """Masks `which` [K] (indices into the frame's masks) of one frame, unpacked to [K, H, W] bool."""
+        return unpack_masks(self._load(index)[which], self.image_size)
+
+    def areas(self, index: int) -> np.ndarray:
+        """[M] pixel count of each of a frame's masks (counted from the packed bits once)."""
+        if index not in self._areas:
+            self._areas[index] = np.bitwise_count(np.asarray(self._load(index))).sum(1, dtype=np.int64)
+        return self._areas[index]
 
 
 def pack_masks(masks: np.ndarray) -> np.ndarray:

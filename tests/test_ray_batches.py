@@ -76,7 +76,7 @@ def test_teacher_feature_is_the_nearest_cell(small_scene, caches):
 def test_frames_without_masks_give_plain_rays(small_scene, caches):
     features, masks = caches
     empty = copy.copy(masks)  # the same entry, but frame 0 has no masks
-    empty.frame = lambda i: np.zeros((0, *small_scene.image_size), bool)
+    empty.areas = lambda i: np.zeros(0, np.int64)
     sampler = RayBatchSampler(small_scene, None, empty, SETTINGS, np.array([0]), scene_fingerprint(small_scene))
     batch = sampler.sample(np.random.default_rng(3))
     assert (batch["mask_id"] == -1).all() and len(batch["uv"]) == 3 * 6 * 16

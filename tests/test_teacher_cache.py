@@ -83,7 +83,17 @@ def test_reading_one_frame_opens_only_that_frame(entries, monkeypatch):
     real_load = np.load
     monkeypatch.setattr(np, "load", lambda path, **kw: opened.append(Path(path).name) or real_load(path, **kw))
     cache.frame(5)
+    cache.frame(5)  # kept open: a training step reads a frame's features and masks many times
     assert opened == [f"{cache.frames[5]}.npy"]
+
+
+def test_mask_areas_and_chosen_masks_match_the_unpacked_frame(entries):
+    _, found = entries
+    masks = MaskCache(found["instance"])
+    every = masks.frame(3)
+    np.testing.assert_array_equal(masks.areas(3), every.reshape(len(every), -1).sum(1))
+    which = np.array([len(every) - 1, 0, 2])
+    np.testing.assert_array_equal(masks.some(3, which), every[which])
 
 
 def test_an_entry_with_other_settings_at_the_same_place_is_not_overwritten(entries):

@@ -78,6 +78,21 @@ def test_resume_continues_the_same_schedule(small_scene_dir, cache_root, tmp_pat
     assert resumed["lr_schedulers"][0]["last_epoch"] == whole["lr_schedulers"][0]["last_epoch"]
 
 
+def test_the_last_step_is_checkpointed_when_it_is_not_a_multiple_of_the_interval(small_scene_dir, cache_root, tmp_path):
+    train(
+        training_config(
+            small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=7", "callbacks.checkpoint.every_n_train_steps=5"]
+        )
+    )
+    saved = sorted(p.name for p in (tmp_path / "checkpoints").glob("*.ckpt"))
+    assert saved == ["last.ckpt", "step-5.ckpt", "step-7.ckpt"]
+    last = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)
+    # the module's own step count (warm-up, occupancy cadence) is saved with the step it belongs to
+    assert last["global_step"] == 7 and int(last["state_dict"]["steps_trained"]) == 7
+    middle = torch.load(tmp_path / "checkpoints" / "step-5.ckpt", weights_only=False)
+    assert middle["global_step"] == 5 and int(middle["state_dict"]["steps_trained"]) == 5
+
+
 @pytest.mark.parametrize("row", ROWS)
 def test_every_table_iii_row_trains(small_scene_dir, cache_root, tmp_path, row):
     scores = train(training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=8", f"ablation={row}"]))

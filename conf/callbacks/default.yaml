@@ -1,5 +1,5 @@
 checkpoint:
-  _target_: lightning.pytorch.callbacks.ModelCheckpoint
+  _target_: pvlff.callbacks.StepCheckpoint  # Lightning's ModelCheckpoint, plus the last step
   dirpath: ${hydra:runtime.output_dir}/checkpoints
   filename: "step-{step}"
   auto_insert_metric_name: false  # no "=" in file names (Hydra overrides would need quoting)

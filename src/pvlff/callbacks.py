@@ -1,4 +1,5 @@
-"""Training callbacks: a held-out view rendered as a panel every few steps."""
+"""Training callbacks: a held-out view rendered as a panel every few steps, and checkpoints
+that include the last step."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import torch  # noqa: E402
 from lightning import Callback, LightningModule, Trainer  # noqa: E402
+from lightning.pytorch.callbacks import ModelCheckpoint  # noqa: E402
 
 from data_modules.scene import Scene  # noqa: E402
 from pvlff.pictures import pca_basis, pca_rgb  # noqa: E402
@@ -76,3 +78,16 @@ class HeldOutPanel(Callback):
     def on_train_end(self, trainer, module) -> None:
         if trainer.is_global_zero:
             self._render(trainer, module)
+
+
+class StepCheckpoint(ModelCheckpoint):
+    """ModelCheckpoint that also saves the step training ends on. Lightning's own moves last.ckpt
+    only with the every-n-steps checkpoints, so a run of 2800 steps saved every 500 left
+    last.ckpt (what pvlff-eval and resuming read) at step 2500."""
+
+    def on_train_end(self, trainer: Trainer, module: LightningModule) -> None:
+        if self._last_global_step_saved != trainer.global_step:
+            candidates = self._monitor_candidates(trainer)
+            self._save_topk_checkpoint(trainer, candidates)
+            self._save_last_checkpoint(trainer, candidates)
+        super().on_train_end(trainer, module)

@@ -203,7 +203,9 @@ class PanopticFieldModule(LightningModule):
             return tensors
         return tuple(self.all_gather(t).flatten(0, 1) for t in tensors)
 
-    def on_train_batch_end(self, outputs, batch, batch_idx) -> None:
+    def optimizer_step(self, *args, **kwargs) -> None:
+        super().optimizer_step(*args, **kwargs)
+        # counted here, before the callbacks' on_train_batch_end saves checkpoints of this step
         self.steps_trained += 1
         if self.use_slow_center:
             self.ema.update(self.field)
