@@ -41,7 +41,7 @@ def test_a_short_training_lowers_every_loss(small_scene_dir, cache_root, tmp_pat
 
 
 def test_feature_heads_read_the_samples_of_highest_weight(small_scene_dir, cache_root, tmp_path, small_scene):
-    def render(feature_samples):
+    def render(feature_samples, heads=True):
         cfg = training_config(
             small_scene_dir, cache_root, tmp_path, [f"model.sampling.feature_samples={feature_samples}"]
         )
@@ -52,7 +52,8 @@ def test_feature_heads_read_the_samples_of_highest_weight(small_scene_dir, cache
         module.eval()
         uv = torch.rand(50, 2) * torch.tensor(small_scene.image_size[::-1], dtype=torch.float32)
         with torch.no_grad():
-            return module.render_rays(*module.rays_of({"frame": torch.zeros(50, dtype=torch.long), "uv": uv}))
+            rays = module.rays_of({"frame": torch.zeros(50, dtype=torch.long), "uv": uv})
+            return module.render_rays(*rays, features=heads)
 
     every, top, same = render("null"), render(4), render(24)  # 24 = the dense samples per ray
     assert every["weights"].shape == (50, 24) and top["weights"].shape == (50, 4)
@@ -62,6 +63,10 @@ def test_feature_heads_read_the_samples_of_highest_weight(small_scene_dir, cache
         torch.testing.assert_close(same[key], every[key])
         assert top[key].shape == every[key].shape and not torch.equal(top[key], every[key])
     torch.testing.assert_close(top["instance"].norm(dim=-1), torch.ones(50))
+    plain = render("null", heads=False)  # held-out PSNR needs colour and depth only
+    assert not {"semantic", "instance", "weights"} & set(plain)
+    for key in ("rgb", "depth"):
+        torch.testing.assert_close(plain[key], every[key])
 
 
 def test_resume_continues_the_same_schedule(small_scene_dir, cache_root, tmp_path):

@@ -70,9 +70,10 @@ class PanopticFieldModule(LightningModule):
             self.occupancy.resolution / (s["importance_depth_cells"] * 2 * self.cube.half),
         )
 
-    def render_rays(self, origins: torch.Tensor, dirs: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Render rays [R, 3]: rgb [R, 3], depth [R] (planar), opacity [R], semantic [R, C],
-        instance [R, D] (normalised), plus the feature samples' weights [R, K] and points [R, K, 3]."""
+    def render_rays(self, origins: torch.Tensor, dirs: torch.Tensor, features: bool = True) -> dict[str, torch.Tensor]:
+        """Render rays [R, 3]: rgb [R, 3], depth [R] (planar), opacity [R], and with `features`
+        semantic [R, C], instance [R, D] (normalised), the feature samples' weights [R, K] and
+        points [R, K, 3]."""
         near, far = self.cube.ray_range(origins, dirs, self.sampling["min_near"])
         edges = self._edges(origins, dirs, near, far)
         t = midpoints(edges)  # [R, S]
@@ -88,6 +89,8 @@ class PanopticFieldModule(LightningModule):
             "opacity": opacity,
             "samples_per_ray": torch.tensor(float(s)),
         }
+        if not features:
+            return result
         # the feature heads see only the K samples of highest weight per ray: the rest add almost
         # nothing to a composite that is normalised (F_I) or dominated by the surface (F_S)
         k = min(s, self.sampling["feature_samples"] or s)
@@ -111,15 +114,18 @@ class PanopticFieldModule(LightningModule):
         return camera_rays(self.intrinsics, self.poses[batch["frame"]], batch["uv"])
 
     @torch.no_grad()
-    def render_image(self, frame: int, size: tuple[int, int], chunk: int) -> dict[str, torch.Tensor]:
-        """Render the whole view of camera `frame`: every output as [H, W, ...]."""
+    def render_image(
+        self, frame: int, size: tuple[int, int], chunk: int, features: bool = True
+    ) -> dict[str, torch.Tensor]:
+        """Render the whole view of camera `frame`: every output as [H, W, ...] (rgb and depth
+        only without `features`)."""
         h, w = size
         v, u = torch.meshgrid(torch.arange(h) + 0.5, torch.arange(w) + 0.5, indexing="ij")
         uv = torch.stack([u, v], -1).reshape(-1, 2).to(self.poses)
         pieces = []
         for part in uv.split(chunk):
             origins, dirs = self.rays_of({"frame": torch.full((len(part),), frame, device=uv.device), "uv": part})
-            out = self.render_rays(origins, dirs)
+            out = self.render_rays(origins, dirs, features)
             pieces.append({k: out[k] for k in ("rgb", "depth", "semantic", "instance") if k in out})
         return {k: torch.cat([p[k] for p in pieces]).reshape(h, w, -1).squeeze(-1).cpu() for k in pieces[0]}
 

@@ -99,7 +99,7 @@ def held_out_scores(module: PanopticFieldModule, scene: Scene, chunk: int) -> di
     module.eval()
     psnrs, depth_err = [], []
     for frame in scene.split["test"]:
-        out = module.render_image(int(frame), scene.image_size, chunk)
+        out = module.render_image(int(frame), scene.image_size, chunk, features=False)
         gt = torch.from_numpy(scene.rgb[frame] / 255.0).float()
         psnrs.append(float(-10 * torch.log10(((out["rgb"] - gt) ** 2).mean())))
         valid = scene.depth[frame] > 0
