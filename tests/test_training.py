@@ -78,6 +78,7 @@ def test_resume_continues_the_same_schedule(small_scene_dir, cache_root, tmp_pat
     train(training_config(small_scene_dir, cache_root, tmp_path / "resumed", [*common, f"ckpt_path={half}"]))
     resumed = torch.load(tmp_path / "resumed" / "checkpoints" / "last.ckpt", weights_only=False)
     assert resumed["global_step"] == whole["global_step"] == 12
+    assert int(resumed["state_dict"]["steps_trained"]) == int(whole["state_dict"]["steps_trained"]) == 12
     lr = [c["optimizer_states"][0]["param_groups"][0]["lr"] for c in (whole, resumed)]
     assert lr[0] == lr[1] == pytest.approx(5e-3 * 0.5**2)  # halved at steps 5 and 10
     assert resumed["lr_schedulers"][0]["last_epoch"] == whole["lr_schedulers"][0]["last_epoch"]
@@ -86,7 +87,10 @@ def test_resume_continues_the_same_schedule(small_scene_dir, cache_root, tmp_pat
 def test_the_last_step_is_checkpointed_when_it_is_not_a_multiple_of_the_interval(small_scene_dir, cache_root, tmp_path):
     train(
         training_config(
-            small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=7", "callbacks.checkpoint.every_n_train_steps=5"]
+            small_scene_dir,
+            cache_root,
+            tmp_path,
+            ["trainer.max_steps=7", "callbacks.checkpoint.every_n_train_steps=5", "callbacks.panel.every_n_steps=7"],
         )
     )
     saved = sorted(p.name for p in (tmp_path / "checkpoints").glob("*.ckpt"))
@@ -96,6 +100,9 @@ def test_the_last_step_is_checkpointed_when_it_is_not_a_multiple_of_the_interval
     assert last["global_step"] == 7 and int(last["state_dict"]["steps_trained"]) == 7
     middle = torch.load(tmp_path / "checkpoints" / "step-5.ckpt", weights_only=False)
     assert middle["global_step"] == 5 and int(middle["state_dict"]["steps_trained"]) == 5
+    # the panel of the last step is rendered once, though it is both a panel step and the end
+    rows = list(csv.DictReader(open(tmp_path / "csv" / "metrics.csv")))
+    assert [r["step"] for r in rows if r.get("val/psnr")] == ["7"]
 
 
 @pytest.mark.parametrize("row", ROWS)

@@ -40,9 +40,9 @@ def panel_image(scene: Scene, frame: int, out: dict[str, torch.Tensor], step: in
 
 
 class HeldOutPanel(Callback):
-    """Every `every_n_steps` steps (and at the end): render one held-out view of the training
-    scene, log its PSNR as val/psnr, write the panel to `dirpath` and to loggers that take images
-    (on the first DDP rank only)."""
+    """Every `every_n_steps` steps (and at the end, unless that step was just rendered): render
+    one held-out view of the training scene, log its PSNR as val/psnr, write the panel to
+    `dirpath` and to loggers that take images (on the first DDP rank only)."""
 
     def __init__(self, view: int, every_n_steps: int, dirpath: str, chunk: int):
         self.view, self.every_n_steps, self.dirpath, self.chunk = view, every_n_steps, Path(dirpath), chunk
@@ -76,7 +76,7 @@ class HeldOutPanel(Callback):
             self._render(trainer, module)
 
     def on_train_end(self, trainer, module) -> None:
-        if trainer.is_global_zero:
+        if trainer.is_global_zero and trainer.global_step % self.every_n_steps:
             self._render(trainer, module)
 
 
