@@ -42,7 +42,7 @@ def eval_config(run: Path, out: Path, extra: list[str] = ()):
 
 @pytest.fixture(scope="module")
 def evaluated(run, tmp_path_factory):
-    out = tmp_path_factory.mktemp("eval")
+    out = tmp_path_factory.mktemp("eval") / "not" / "yet"  # as <run>/eval of evaluate_after: created here
     return evaluate(eval_config(run, out)), out
 
 

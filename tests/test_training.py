@@ -167,3 +167,21 @@ def test_lightning_leaves_slurm_requeueing_to_submitit(monkeypatch):
     monkeypatch.setenv("SUBMITIT_EXECUTOR", "slurm")
     (plugin,) = trainer_plugins()
     assert isinstance(plugin, SLURMEnvironment) and plugin.auto_requeue is False
+
+
+def test_feature_heads_learn_at_their_own_rate_and_tables_without_weight_decay(
+    small_scene_dir, cache_root, tmp_path, small_scene
+):
+    cfg = training_config(small_scene_dir, cache_root, tmp_path, ["model.feature_lr=1e-3"])
+    fp = scene_fingerprint(small_scene)
+    module, _ = build_module(
+        cfg, small_scene, fp, open_teacher(cfg, "vl", small_scene, fp), open_teacher(cfg, "instance", small_scene, fp)
+    )
+    optimizer = module.configure_optimizers()["optimizer"]
+    group_of = {id(p): g for g in optimizer.param_groups for p in g["params"]}
+    for name, p in module.field.named_parameters():
+        group = group_of[id(p)]
+        feature = name.split(".")[0] in ("hhe_2", "semantic", "instance")
+        assert group["lr"] == (1e-3 if feature else cfg.model.optimizer.lr), name
+        assert group["weight_decay"] == (0.0 if name.endswith("table") else cfg.model.optimizer.weight_decay), name
+    assert len(group_of) == len(list(module.field.parameters()))

@@ -1,6 +1,7 @@
 # @package _global_
 # The built-in scene on a 2-core CPU: fewer rays and samples, smaller tables, a finest cell
-# matched to 160x120 pixels (about 4 cm at 3 m), a schedule fitted to the shorter run.
+# matched to 160x120 pixels (about 4 cm at 3 m), instant-ngp's small MLPs and learning rate, a
+# schedule fitted to the shorter run (benchmarks/RESULTS.md, "The field within 10 minutes").
 data:
   rays:
     images_per_step: 4
@@ -19,6 +20,12 @@ model:
       features_per_level: 4
       log2_table_size: 16
     finest_cell_m: 0.04
+  # instant-ngp's sizes and rate: 64 wide costs 23% less a step than 128 (and 0.1 dB at 2800 steps);
+  # one density layer and lr 1e-2 then gain 0.9 dB held out at 1400 steps
+  density_mlp: {width: 64, hidden_layers: 1}
+  color_mlp: {width: 64, hidden_layers: 2}
+  optimizer:
+    lr: 1.0e-2
   sampling:
     warmup_steps: 100
     dense_samples: 32
@@ -26,9 +33,9 @@ model:
     uniform_samples: 4
     feature_samples: 8
   scheduler:
-    step_size: 950
+    step_size: 800
 trainer:
-  max_steps: 2800
+  max_steps: 2400
   log_every_n_steps: 25
 callbacks:
   checkpoint:

@@ -82,6 +82,7 @@ optimizer:
   eps: 1.0e-15
   weight_decay: 1.0e-6  # MLPs only: the hash tables get none
   fused: true  # one kernel for all parameters: 19 ms -> 2 ms per step on 2 cores
+feature_lr: null  # the feature heads' (HHE_2, F_S, F_I) learning rate; null: optimizer.lr, as published
 scheduler:
   _target_: torch.optim.lr_scheduler.StepLR
   _partial_: true

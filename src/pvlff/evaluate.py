@@ -243,6 +243,7 @@ def evaluate(cfg: DictConfig) -> dict:
     """Score a trained field (and the 2D teachers) and write metrics.json, metrics.md, panels,
     the hierarchy figure and the panoptic point clouds into the run folder of this stage."""
     out_dir = Path(cfg.output_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)  # the point clouds are written before the metrics
     run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
     checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
     train_cfg, scene, module, caches = load_field(run, checkpoint)
@@ -289,7 +290,6 @@ def evaluate(cfg: DictConfig) -> dict:
         "min_class_fraction": cfg.min_class_fraction,
         "train_overrides": train_overrides(run),
     }
-    out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
     table = metrics_table(metrics)
     (out_dir / "metrics.md").write_text(table + "\n")

@@ -31,6 +31,7 @@ class PanopticFieldModule(LightningModule):
         slow_center: dict,
         optimizer,
         scheduler,
+        feature_lr: float | None,
     ):
         super().__init__()
         if semantic_rendering not in ("per_sample", "deferred"):
@@ -43,7 +44,7 @@ class PanopticFieldModule(LightningModule):
         self.register_buffer("poses", poses.float())
         self.sampling, self.semantic_rendering, self.background = sampling, semantic_rendering, background
         self.loss_cfg, self.slow_cfg = losses, slow_center
-        self.optimizer_factory, self.scheduler_factory = optimizer, scheduler
+        self.optimizer_factory, self.scheduler_factory, self.feature_lr = optimizer, scheduler, feature_lr
         self.use_slow_center = bool(slow_center["enabled"]) and field.instance is not None and num_masks > 0
         if self.use_slow_center:
             self.ema = EmaCopy(field, slow_center["ema_decay"])
@@ -217,11 +218,22 @@ class PanopticFieldModule(LightningModule):
             self.ema.update(self.field)
 
     def configure_optimizers(self):
-        encodings = [p for n, p in self.field.named_parameters() if ".grid." in n or n.endswith("table")]
-        others = [p for n, p in self.field.named_parameters() if not (".grid." in n or n.endswith("table"))]
-        optimizer = self.optimizer_factory(
-            [{"params": encodings, "weight_decay": 0.0}, {"params": others}]  # no weight decay on hash tables
-        )
+        # param groups: hash tables get no weight decay; the feature heads (HHE_2, F_S, F_I) may
+        # learn at their own rate (feature_lr)
+        groups: dict[tuple[bool, bool], list] = {}
+        for name, p in self.field.named_parameters():
+            table = ".grid." in name or name.endswith("table")
+            feature = self.feature_lr is not None and name.split(".")[0] in ("hhe_2", "semantic", "instance")
+            groups.setdefault((table, feature), []).append(p)
+        param_groups = [
+            {
+                "params": params,
+                **({"weight_decay": 0.0} if table else {}),
+                **({"lr": self.feature_lr} if feature else {}),
+            }
+            for (table, feature), params in groups.items()
+        ]
+        optimizer = self.optimizer_factory(param_groups)
         return {
             "optimizer": optimizer,
             "lr_scheduler": {"scheduler": self.scheduler_factory(optimizer), "interval": "step"},

@@ -90,6 +90,7 @@ def build_module(
         slow_center=OmegaConf.to_container(cfg.model.slow_center),
         optimizer=instantiate(cfg.model.optimizer),
         scheduler=instantiate(cfg.model.scheduler),
+        feature_lr=cfg.model.feature_lr,
     )
     return module, sampler
 
