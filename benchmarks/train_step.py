@@ -1,6 +1,6 @@
 """Milliseconds per training step on the built-in scene, and its parts at the same sizes:
 hash encodings, MLPs, rendering (weights and compositing) and losses, forward and backward;
-samples per ray and peak RAM.
+the step without slow-center; samples per ray and peak RAM.
 
 Usage: .venv/bin/python benchmarks/train_step.py [hydra overrides for pvlff-train ...]
 (default: experiment=builtin_cpu on outputs/scenes/room-s0 with its precomputed teachers).
@@ -41,23 +41,34 @@ def main(overrides: list[str]) -> dict:
     scene = instantiate(cfg.data.reader)
     fp = scene_fingerprint(scene)
     features, masks = open_teacher(cfg, "vl", scene, fp), open_teacher(cfg, "instance", scene, fp)
-    module, sampler = build_module(cfg, scene, fp, features, masks)
-    field = module.field
-    module.log = lambda *args, **kwargs: None  # no trainer here
-    module.steps_trained.fill_(cfg.model.sampling.warmup_steps)  # time the steady state, after the warm-up
-    optimizer = module.configure_optimizers()["optimizer"]
+
+    def training_step(cfg):
+        """A module of cfg after its warm-up, its ray sampler, and one whole training step."""
+        module, sampler = build_module(cfg, scene, fp, features, masks)
+        module.log = lambda *args, **kwargs: None  # no trainer here
+        module.steps_trained.fill_(cfg.model.sampling.warmup_steps)  # time the steady state, after the warm-up
+        optimizer = module.configure_optimizers()["optimizer"]
+        module.occupancy.update(module._density_at)
+
+        def step():
+            batch = sampler.sample(rng)
+            loss = module.training_step(batch, 0)
+            optimizer.zero_grad()
+            loss.backward()
+            module.optimizer_step(0, 0, optimizer)  # the optimizer's step, the step count and the EMA
+
+        return module, sampler, step
+
     rng = np.random.default_rng(0)
-    module.occupancy.update(module._density_at)
-
-    def step():
-        batch = sampler.sample(rng)
-        loss = module.training_step(batch, 0)
-        optimizer.zero_grad()
-        loss.backward()
-        module.optimizer_step(0, 0, optimizer)  # the optimizer's step, the step count and the EMA
-
-    repeats = 5
-    parts = {"step": timed(step, repeats), "batch sampling": timed(lambda: sampler.sample(rng), repeats)}
+    module, sampler, step = training_step(cfg)
+    field = module.field
+    repeats = 10
+    parts = {"step": timed(step, repeats)}
+    # slow-center's cost: the EMA branch on the anchors, the centres, the EMA update
+    no_slow = cfg.copy()
+    no_slow.model.slow_center.enabled = False
+    parts["step without slow-center"] = timed(training_step(no_slow)[2], repeats)
+    parts["batch sampling"] = timed(lambda: sampler.sample(rng), repeats)
     rays = cfg.data.rays.images_per_step * cfg.data.rays.groups_per_image * cfg.data.rays.group_size
     s = cfg.model.sampling
     samples = s.importance_samples + s.uniform_samples
