@@ -77,6 +77,8 @@ def spherical_harmonics(d: torch.Tensor) -> torch.Tensor:
 
 
 class PanopticField(nn.Module):
+    FEATURE_PARTS = ("hhe_2", "semantic", "instance")  # submodules of the feature heads, not of reconstruction
+
     def __init__(
         self,
         hhe_1: HybridHashEncoding,

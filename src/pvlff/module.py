@@ -223,7 +223,7 @@ class PanopticFieldModule(LightningModule):
         groups: dict[tuple[bool, bool], list] = {}
         for name, p in self.field.named_parameters():
             table = ".grid." in name or name.endswith("table")
-            feature = self.feature_lr is not None and name.split(".")[0] in ("hhe_2", "semantic", "instance")
+            feature = self.feature_lr is not None and name.split(".")[0] in self.field.FEATURE_PARTS
             groups.setdefault((table, feature), []).append(p)
         param_groups = [
             {
