@@ -10,20 +10,29 @@ EXTRAS ?= dev,tensorboard,wandb,joblib,slurm
 REAL_VENV ?= .venv-real
 REAL_STAMP := $(REAL_VENV)/.installed
 REAL_TORCH ?= torch==2.14.1 torchvision==0.29.1
+# Locks: every package at the version the tests passed with (pyproject.toml keeps the ranges for
+# users); a new upstream release cannot change what `make` installs. `make lock` rewrites them.
+LOCK ?= requirements/lock.txt
+REAL_LOCK ?= requirements/lock-real.txt
 
-.PHONY: install demo test test-fast test-real-backends
+.PHONY: install demo test test-fast test-real-backends lock
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
-	$(BIN)/python -m pip install --quiet $(TORCH)
-	$(BIN)/python -m pip install --quiet -e '.[$(EXTRAS)]'
+	$(BIN)/python -m pip install --quiet -c $(LOCK) $(TORCH)
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[$(EXTRAS)]'
 	touch $(STAMP)
 
-$(REAL_STAMP): pyproject.toml
+$(REAL_STAMP): pyproject.toml $(REAL_LOCK)
 	$(PYTHON) -m venv $(REAL_VENV)
-	$(REAL_VENV)/bin/python -m pip install --quiet $(REAL_TORCH)
-	$(REAL_VENV)/bin/python -m pip install --quiet -e '.[dev,sam,clip,dino]'
+	$(REAL_VENV)/bin/python -m pip install --quiet -c $(REAL_LOCK) $(REAL_TORCH)
+	$(REAL_VENV)/bin/python -m pip install --quiet -c $(REAL_LOCK) -e '.[dev,sam,clip,dino]'
 	touch $(REAL_STAMP)
+
+# Rewrite the locks from the two environments as they are now (after changing a range, say).
+lock: $(STAMP) $(REAL_STAMP)
+	{ head -1 $(LOCK); $(BIN)/python -m pip freeze --exclude-editable; } > $(LOCK).new && mv $(LOCK).new $(LOCK)
+	{ head -1 $(REAL_LOCK); $(REAL_VENV)/bin/python -m pip freeze --exclude-editable; } > $(REAL_LOCK).new && mv $(REAL_LOCK).new $(REAL_LOCK)
 
 install: $(STAMP)
 

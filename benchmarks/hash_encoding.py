@@ -11,7 +11,7 @@ import time
 import torch
 from results_file import write_result
 
-from pvlff.encoding import HashGridEncoding
+from pvlff.model.encoding import HashGridEncoding
 
 
 def autograd_forward(enc: HashGridEncoding, x: torch.Tensor) -> torch.Tensor:

@@ -16,9 +16,9 @@ import torch
 from hydra.utils import instantiate
 from results_file import write_result
 
-from pvlff.evaluate import load_field, resolve_run
-from pvlff.instances import fit_clusters
-from pvlff.prompts import encode_prompts, prompt_words
+from pvlff.inference.clustering import fit_clusters
+from pvlff.inference.prompts import encode_prompts, prompt_words
+from pvlff.stages.evaluate import load_field, resolve_run
 
 
 def segment_view(module, frame: int, size: tuple[int, int], prompts, clusters) -> float:

@@ -19,12 +19,13 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from results_file import write_result
 
+from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.teacher_cache import scene_fingerprint
 from pvlff.config import config_dir
-from pvlff.field import spherical_harmonics
-from pvlff.losses import contrastive_loss, semantic_loss
-from pvlff.rendering import composite, render_weights, stratified_bins
-from pvlff.train import build_module, open_teacher
+from pvlff.model.build import build_module, open_teachers
+from pvlff.model.field import spherical_harmonics
+from pvlff.model.losses import contrastive_loss, semantic_loss
+from pvlff.model.rendering import composite, render_weights, stratified_bins
 
 
 def timed(fn, repeats: int) -> float:
@@ -40,11 +41,12 @@ def main(overrides: list[str]) -> dict:
         cfg = compose(config_name="train", overrides=["experiment=builtin_cpu", *overrides])
     scene = instantiate(cfg.data.reader)
     fp = scene_fingerprint(scene)
-    features, masks = open_teacher(cfg, "vl", scene, fp), open_teacher(cfg, "instance", scene, fp)
+    features, masks = open_teachers(cfg, scene, fp)
 
     def training_step(cfg):
         """A module of cfg after its warm-up, its ray sampler, and one whole training step."""
-        module, sampler = build_module(cfg, scene, fp, features, masks)
+        module = build_module(cfg, scene, fp, features, masks)
+        sampler = RayBatchSampler(scene, features, masks, RaySettings(**cfg.data.rays), scene.split["train"], fp)
         module.log = lambda *args, **kwargs: None  # no trainer here
         module.steps_trained.fill_(cfg.model.sampling.warmup_steps)  # time the steady state, after the warm-up
         optimizer = module.configure_optimizers()["optimizer"]

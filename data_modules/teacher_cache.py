@@ -20,6 +20,7 @@ import os
 from pathlib import Path
 
 import numpy as np
+from omegaconf import DictConfig, OmegaConf
 
 from data_modules.atomic import atomic_file
 from data_modules.scene import Scene
@@ -45,6 +46,34 @@ def scene_fingerprint(scene: Scene) -> str:
 def entry_path(root: Path, scene_name: str, teacher: str, settings: dict, fingerprint: str) -> Path:
     blob = json.dumps({"settings": settings, "scene": fingerprint}, sort_keys=True).encode()
     return Path(root) / scene_name / f"{teacher}-{hashlib.sha1(blob).hexdigest()[:12]}"
+
+
+def teacher_entry(cache_root: Path, scene: Scene, teacher_cfg: DictConfig, fingerprint: str) -> tuple[Path, dict]:
+    """Where a teacher's cache entry for a scene lives, and what identifies it."""
+    settings = OmegaConf.to_container(teacher_cfg, resolve=True)
+    identity = {
+        "teacher": teacher_cfg.name,
+        "settings": settings,
+        "scene": scene.name,
+        "scene_fingerprint": fingerprint,
+        "frames": list(scene.frame_ids),
+    }
+    return entry_path(cache_root, scene.name, teacher_cfg.name, settings, fingerprint), identity
+
+
+def open_teacher(cache_root: Path, teacher_cfg: DictConfig | None, role: str, scene: Scene, fingerprint: str):
+    """The cache entry of a teacher (`role`: vl or instance), None without a teacher, or a clear
+    error if it was never computed."""
+    if teacher_cfg is None:
+        return None
+    path, _ = teacher_entry(Path(cache_root), scene, teacher_cfg, fingerprint)
+    if not path.is_dir():
+        others = sorted(p.name for p in path.parent.glob(f"{teacher_cfg.name}-*")) if path.parent.is_dir() else []
+        raise CacheError(
+            f"{path}: no {role} cache for teacher {teacher_cfg.name!r} with these settings on {scene.name!r} "
+            f"(found: {others or 'none'}); run pvlff-precompute with the same data and teacher settings"
+        )
+    return (FeatureCache if role == "vl" else MaskCache)(path)
 
 
 def _read_meta(path: Path) -> dict:

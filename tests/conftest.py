@@ -58,7 +58,7 @@ def compose_config(name: str, overrides: list[str]) -> DictConfig:
 
 @pytest.fixture(scope="session")
 def small_scene_dir(tmp_path_factory) -> Path:
-    from pvlff.generate import generate
+    from pvlff.stages.generate import generate
 
     out = tmp_path_factory.mktemp("outputs")
     return generate(compose_config("generate", [f"paths.output_root={out}", *SMALL_SCENE]))
@@ -74,7 +74,7 @@ def small_scene(small_scene_dir):
 @pytest.fixture(scope="session")
 def cache_root(small_scene_dir, tmp_path_factory) -> Path:
     """Teacher caches of the small scene: simulated LSeg, the DINO stand-in and multi-scale masks."""
-    from pvlff.precompute import precompute
+    from pvlff.stages.precompute import precompute
 
     root = tmp_path_factory.mktemp("cache")
     for vl in ("simulated_lseg", "random_conv"):

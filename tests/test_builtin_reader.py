@@ -119,7 +119,9 @@ def test_unknown_class_id_is_named(scene_copy):
 def test_truncated_point_cloud_is_named(scene_copy):
     path = scene_copy / "points.ply"
     path.write_bytes(path.read_bytes()[:-100])
-    with pytest.raises(SceneFormatError, match=r"points\.ply: file ends after"):
+    with pytest.raises(
+        SceneFormatError, match=r"points\.ply: not a readable PLY file \(element .vertex.: row \d+: early end-of-file\)"
+    ):
         read_scene(scene_copy)
 
 

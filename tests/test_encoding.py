@@ -8,7 +8,7 @@ import math
 import pytest
 import torch
 
-from pvlff.encoding import FrequencyEncoding, HashGridEncoding, HybridHashEncoding, level_scales
+from pvlff.model.encoding import FrequencyEncoding, HashGridEncoding, HybridHashEncoding, level_scales
 
 
 def reference_encode(enc: HashGridEncoding, x: torch.Tensor, table_size: int, base: int, finest: int) -> torch.Tensor:
@@ -84,7 +84,7 @@ def test_gradients_match_the_reference(encoding):
 def test_gradcheck_of_the_custom_backward(encoding):
     x = torch.rand(6, 3, dtype=torch.float64)
     idx, w = encoding.indices_and_weights(x)
-    from pvlff.encoding import _GatherInterpolate
+    from pvlff.model.encoding import _GatherInterpolate
 
     table = encoding.table.detach().clone().requires_grad_(True)
     assert torch.autograd.gradcheck(lambda t: _GatherInterpolate.apply(t, idx, w), (table,))

@@ -14,10 +14,11 @@ from omegaconf import OmegaConf
 from conftest import compose_config, training_config
 from data_modules.ply import read_ply_vertices
 from data_modules.teacher_cache import FeatureCache, scene_fingerprint
-from pvlff.evaluate import CheckpointError, check_views_in_bounds, evaluate, load_field
-from pvlff.prompts import encode_prompts, prompt_words
+from pvlff.inference.prompts import encode_prompts, prompt_words
+from pvlff.model.build import open_teachers
+from pvlff.stages.evaluate import CheckpointError, check_views_in_bounds, evaluate, load_field
+from pvlff.stages.train import train
 from pvlff.teachers.base import NoTextEncoderError
-from pvlff.train import open_teacher, train
 
 KEYS = {"pq_scene", "pq_scene_filtered", "sq", "rq", "miou", "macc", "miou_denoised", "macc_denoised", "mcov", "mwcov"}
 
@@ -99,7 +100,7 @@ def test_arbitrary_prompts_find_their_class(small_scene, small_scene_dir, cache_
     prompts = encode_prompts(words, small_scene.classes, instantiate(cfg.teacher.vl))
     assert prompts.class_ids.tolist() == [-1, small_scene.classes.id_of("toilet"), small_scene.classes.id_of("floor")]
     fp = scene_fingerprint(small_scene)
-    features: FeatureCache = open_teacher(cfg, "vl", small_scene, fp)
+    features: FeatureCache = open_teachers(cfg, small_scene, fp)[0]
     sofa = small_scene.classes.id_of("sofa")
     hits = []
     for f in range(small_scene.num_frames):
@@ -131,15 +132,16 @@ def test_a_checkpoint_of_another_scene_or_config_is_refused(run, tmp_path):
     bad = tmp_path / "bad"
     shutil.copytree(run, bad)
     ckpt = torch.load(bad / "checkpoints" / "last.ckpt", weights_only=False)
-    ckpt["scene_fingerprint"] = "another scene"
+    ckpt["hyper_parameters"]["scene_fingerprint"] = "another scene"
     torch.save(ckpt, bad / "checkpoints" / "other_scene.ckpt")
     with pytest.raises(CheckpointError, match="another scene"):
         load_field(bad, "other_scene.ckpt")
-    cfg = OmegaConf.load(bad / ".hydra" / "config.yaml")
-    cfg.model.instance_mlp.width = 64
-    OmegaConf.save(cfg, bad / ".hydra" / "config.yaml")
-    with pytest.raises(CheckpointError, match="does not fit the run's model configuration"):
-        load_field(bad, "last.ckpt")
+    # the checkpoint rebuilds its own field: weights that do not fit its settings are refused
+    ckpt = torch.load(bad / "checkpoints" / "last.ckpt", weights_only=False)
+    ckpt["hyper_parameters"]["model"]["instance_mlp"]["width"] = 64
+    torch.save(ckpt, bad / "checkpoints" / "other_model.ckpt")
+    with pytest.raises(CheckpointError, match="not a checkpoint of this version of pvlff-train"):
+        load_field(bad, "other_model.ckpt")
     with pytest.raises(FileNotFoundError, match="not a pvlff-train run folder"):
         evaluate(eval_config(tmp_path / "nowhere", tmp_path))
 

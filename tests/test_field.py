@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 import torch
 
-from pvlff.encoding import FrequencyEncoding, HashGridEncoding, HybridHashEncoding
-from pvlff.field import PanopticField, spherical_harmonics, trunc_exp
+from pvlff.model.encoding import FrequencyEncoding, HashGridEncoding, HybridHashEncoding
+from pvlff.model.field import PanopticField, spherical_harmonics, trunc_exp
 
 
 def _hhe():

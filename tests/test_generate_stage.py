@@ -11,7 +11,7 @@ import cv2
 import pytest
 
 from conftest import SMALL_SCENE, compose_config
-from pvlff.generate import generate
+from pvlff.stages.generate import generate
 
 CLI = Path(sys.executable).parent / "pvlff-generate"
 

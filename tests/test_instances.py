@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from pvlff.instances import InstanceClusters, fit_clusters
-from pvlff.panoptic import denoise_majority, denoise_similarity, fuse
+from pvlff.inference.clustering import InstanceClusters, fit_clusters
+from pvlff.inference.panoptic import denoise_majority, denoise_similarity, fuse
 
 
 def nested_blobs(seed: int = 0) -> np.ndarray:

@@ -7,8 +7,8 @@ import math
 import torch
 from torch import nn
 
-from pvlff.losses import contrastive_loss, depth_loss, rgb_loss, semantic_loss, slow_center_loss
-from pvlff.slow_center import EmaCopy, MaskCentres
+from pvlff.model.losses import contrastive_loss, depth_loss, rgb_loss, semantic_loss, slow_center_loss
+from pvlff.model.slow_center import EmaCopy, MaskCentres
 
 
 def test_contrastive_loss_by_hand():

@@ -7,7 +7,7 @@ import pytest
 import torch
 from torchmetrics.detection import PanopticQuality
 
-from pvlff.metrics import instance_coverage, scene_panoptic_quality, semantic_scores
+from pvlff.inference.metrics import instance_coverage, scene_panoptic_quality, semantic_scores
 
 WALL, CHAIR, SOFA = 1, 4, 6  # stuff, thing, thing
 THINGS = (CHAIR, SOFA)

@@ -65,14 +65,14 @@ def test_big_endian(tmp_path):
 @pytest.mark.parametrize(
     ("content", "message"),
     [
-        (b"not a ply\n", "not a PLY file"),
-        (b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n", "no end_header"),
+        (b"not a ply\n", "line 1: expected 'ply'"),
+        (b"ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n", "line 5: early end-of-file"),
         (
             b"ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nend_header\n\0\0\0\0",
-            "ends after 1 of 4",
+            "element 'vertex': row 1: early end-of-file",
         ),
-        (b"ply\nformat ascii 1.0\nelement face 1\nend_header\n", "expected the vertex element first"),
-        (b"ply\nformat ascii 1.0\nelement vertex 1\nproperty quux x\nend_header\n1\n", "unknown property type 'quux'"),
+        (b"ply\nformat ascii 1.0\nelement face 0\nend_header\n", "expected the vertex element first"),
+        (b"ply\nformat ascii 1.0\nelement vertex 1\nproperty quux x\nend_header\n1\n", "field type 'quux'"),
     ],
 )
 def test_bad_files_are_named(tmp_path, content, message):

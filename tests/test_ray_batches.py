@@ -12,7 +12,7 @@ import torch
 from conftest import compose_config
 from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, scene_fingerprint
-from pvlff.precompute import precompute
+from pvlff.stages.precompute import precompute
 
 SETTINGS = RaySettings(images_per_step=3, groups_per_image=6, group_size=16)
 

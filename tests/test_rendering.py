@@ -6,8 +6,8 @@ import numpy as np
 import torch
 
 from data_modules.camera import intrinsics_from_fov, look_at, pixel_rays
-from pvlff.occupancy import OccupancyGrid
-from pvlff.rendering import camera_rays, composite, midpoints, render_weights, sample_pdf, stratified_bins
+from pvlff.model.occupancy import OccupancyGrid
+from pvlff.model.rendering import camera_rays, composite, midpoints, render_weights, sample_pdf, stratified_bins
 
 
 def test_rays_match_the_scene_camera_convention():

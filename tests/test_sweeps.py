@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 
 from conftest import TINY, training_config
-from pvlff.train import train
+from pvlff.stages.train import train
 
 ROWS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ablation").glob("*.yaml"))
 # Table III's switches per row: feature HHE, decoupling, instance feature, slow center, teacher

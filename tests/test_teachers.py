@@ -10,7 +10,7 @@ from hydra.utils import instantiate
 
 from conftest import compose_config
 from pvlff.teachers.base import NoTextEncoderError, filter_masks
-from pvlff.teachers.preview import upsample
+from pvlff.viz.teacher_preview import upsample
 
 
 def _teacher(group: str, option: str, overrides: list[str] = ()):

@@ -15,7 +15,8 @@ import torch
 
 from conftest import TINY, training_config
 from data_modules.teacher_cache import scene_fingerprint
-from pvlff.train import build_module, open_teacher, train
+from pvlff.model.build import build_module, open_teachers
+from pvlff.stages.train import train
 
 ROWS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ablation").glob("*.yaml"))
 
@@ -47,8 +48,7 @@ def test_feature_heads_read_the_samples_of_highest_weight(small_scene_dir, cache
         )
         torch.manual_seed(0)
         fp = scene_fingerprint(small_scene)
-        features, masks = open_teacher(cfg, "vl", small_scene, fp), open_teacher(cfg, "instance", small_scene, fp)
-        module, _ = build_module(cfg, small_scene, fp, features, masks)
+        module = build_module(cfg, small_scene, fp, *open_teachers(cfg, small_scene, fp))
         module.eval()
         uv = torch.rand(50, 2) * torch.tensor(small_scene.image_size[::-1], dtype=torch.float32)
         with torch.no_grad():
@@ -160,7 +160,7 @@ def test_a_short_bf16_training_on_cuda_lowers_the_colour_loss(small_scene_dir, c
 def test_lightning_leaves_slurm_requeueing_to_submitit(monkeypatch):
     from lightning.pytorch.plugins.environments import SLURMEnvironment
 
-    from pvlff.train import trainer_plugins
+    from pvlff.stages.train import trainer_plugins
 
     monkeypatch.delenv("SUBMITIT_EXECUTOR", raising=False)
     assert trainer_plugins() == []
@@ -174,9 +174,7 @@ def test_feature_heads_learn_at_their_own_rate_and_tables_without_weight_decay(
 ):
     cfg = training_config(small_scene_dir, cache_root, tmp_path, ["model.feature_lr=1e-3"])
     fp = scene_fingerprint(small_scene)
-    module, _ = build_module(
-        cfg, small_scene, fp, open_teacher(cfg, "vl", small_scene, fp), open_teacher(cfg, "instance", small_scene, fp)
-    )
+    module = build_module(cfg, small_scene, fp, *open_teachers(cfg, small_scene, fp))
     optimizer = module.configure_optimizers()["optimizer"]
     group_of = {id(p): g for g in optimizer.param_groups for p in g["params"]}
     for name, p in module.field.named_parameters():

@@ -1,5 +1,5 @@
 checkpoint:
-  _target_: pvlff.callbacks.StepCheckpoint  # Lightning's ModelCheckpoint, plus the last step
+  _target_: pvlff.training.callbacks.StepCheckpoint  # Lightning's ModelCheckpoint, plus the last step
   dirpath: ${hydra:runtime.output_dir}/checkpoints
   filename: "step-{step}"
   auto_insert_metric_name: false  # no "=" in file names (Hydra overrides would need quoting)
@@ -7,7 +7,7 @@ checkpoint:
   save_last: true
   save_top_k: -1
 panel:  # a held-out view rendered as a panel (PNG, loggers) and its PSNR as val/psnr
-  _target_: pvlff.callbacks.HeldOutPanel
+  _target_: pvlff.training.callbacks.HeldOutPanel
   view: 0  # index into the scene's test split
   every_n_steps: 500
   dirpath: ${hydra:runtime.output_dir}/panels

@@ -4,7 +4,7 @@
 hash_backend: torch
 hhe_1:  # the reconstruction branch
   grid:
-    _target_: pvlff.encoding.HashGridEncoding
+    _target_: pvlff.model.encoding.HashGridEncoding
     levels: 16
     features_per_level: 2
     log2_table_size: 19
@@ -13,12 +13,12 @@ hhe_1:  # the reconstruction branch
     init_scale: 1.0e-4
     backend: ${model.hash_backend}
   frequency:
-    _target_: pvlff.encoding.FrequencyEncoding
+    _target_: pvlff.model.encoding.FrequencyEncoding
     frequencies: 2
   finest_cell_m: 0.02
 hhe_2:  # the feature branch (published: the same as HHE_1)
   grid:
-    _target_: pvlff.encoding.HashGridEncoding
+    _target_: pvlff.model.encoding.HashGridEncoding
     levels: 16
     features_per_level: 2
     log2_table_size: 19
@@ -27,7 +27,7 @@ hhe_2:  # the feature branch (published: the same as HHE_1)
     init_scale: 1.0e-4
     backend: ${model.hash_backend}
   frequency:
-    _target_: pvlff.encoding.FrequencyEncoding
+    _target_: pvlff.model.encoding.FrequencyEncoding
     frequencies: 2
   finest_cell_m: 0.02
 cube_scale: 1.25  # the scene cube's half side / the largest half extent of cameras and depth
@@ -59,7 +59,7 @@ sampling:
   render_uniform_samples: 8
   feature_samples: null  # the feature heads' samples per ray, those of highest weight (null: all, as published)
 occupancy:
-  _target_: pvlff.occupancy.OccupancyGrid
+  _target_: pvlff.model.occupancy.OccupancyGrid
   resolution: 64
   decay: 0.95
   points_per_cell: 1

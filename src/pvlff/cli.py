@@ -35,34 +35,34 @@ def _run(config_name: str, stage) -> None:
 
 def generate() -> None:
     """pvlff-generate: render a built-in procedural scene."""
-    from pvlff.generate import generate as stage
+    from pvlff.stages.generate import generate as stage
 
     _run("generate", stage)
 
 
 def precompute() -> None:
     """pvlff-precompute: run the 2D teachers over a scene and cache their outputs."""
-    from pvlff.precompute import precompute as stage
+    from pvlff.stages.precompute import precompute as stage
 
     _run("precompute", stage)
 
 
 def train() -> None:
     """pvlff-train: fit the panoptic feature field to a scene."""
-    from pvlff.train import train as stage
+    from pvlff.stages.train import train as stage
 
     _run("train", stage)
 
 
 def evaluate() -> None:
     """pvlff-eval: segment and score a trained field against the scene's labels."""
-    from pvlff.evaluate import evaluate as stage
+    from pvlff.stages.evaluate import evaluate as stage
 
     _run("eval", stage)
 
 
 def table() -> None:
     """pvlff-table: the paper's Table III from a pvlff-train multirun."""
-    from pvlff.table import table as stage
+    from pvlff.stages.table import table as stage
 
     _run("table", stage)

@@ -65,6 +65,17 @@ def _grid_positions(pos: torch.Tensor, grid: tuple[int, int]) -> torch.Tensor:
     return torch.cat([cls, patches.permute(0, 2, 3, 1).reshape(grid[0] * grid[1], -1)])
 
 
+def _plain_attention(attn: torch.nn.Module) -> bool:
+    """Whether an attention layer's value path is one fused in-projection's value rows and its
+    output projection: torch's MultiheadAttention (open_clip 2.x-3.x) or open_clip 4's own
+    Attention without scaled-cosine attention, head scaling or an inner norm."""
+    weight, bias, out = (getattr(attn, k, None) for k in ("in_proj_weight", "in_proj_bias", "out_proj"))
+    fused = weight is not None and bias is not None and weight.shape[0] == 3 * weight.shape[1]
+    extras = getattr(attn, "scaled_cosine", False) or getattr(attn, "head_scale", None) is not None
+    inner_norm = not isinstance(getattr(attn, "ln_inner", torch.nn.Identity()), torch.nn.Identity)
+    return fused and isinstance(out, torch.nn.Linear) and not extras and not inner_norm
+
+
 class OpenClipDense(TextAlignedTeacher):
     def __init__(
         self,
@@ -81,8 +92,9 @@ class OpenClipDense(TextAlignedTeacher):
         self.name = name
         self.model, tokenizer = load_clip(arch, checkpoint, quick_gelu, device)
         visual = self.model.visual
-        last = visual.transformer.resblocks[-1]
-        if getattr(visual, "attn_pool", None) is not None or not isinstance(last.attn, torch.nn.MultiheadAttention):
+        if getattr(visual, "attn_pool", None) is not None or not _plain_attention(
+            visual.transformer.resblocks[-1].attn
+        ):
             raise ValueError(f"OpenCLIP {arch}: MaskCLIP dense features need a plain ViT CLIP (e.g. ViT-B-16)")
         self.text = ClipTextEncoder(self.model, tokenizer, prompt_template, device)
         self.patch = visual.conv1.kernel_size[0]
@@ -106,7 +118,7 @@ class OpenClipDense(TextAlignedTeacher):
         for block in blocks[:-1]:
             x = block(x)
         attn = blocks[-1].attn
-        d = attn.embed_dim
+        d = attn.in_proj_weight.shape[1]
         values = F.linear(blocks[-1].ln_1(x), attn.in_proj_weight[2 * d :], attn.in_proj_bias[2 * d :])
         patches = visual.ln_post(attn.out_proj(values)[:, 1:]) @ visual.proj  # [1, gh * gw, C]
         return patches.reshape(*grid, -1).float().cpu().numpy()

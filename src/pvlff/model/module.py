@@ -2,80 +2,85 @@
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 import torch.nn.functional as F
+from hydra.utils import instantiate
 from lightning import LightningModule
 
-from pvlff.bounds import SceneCube
-from pvlff.field import PanopticField
-from pvlff.losses import contrastive_loss, depth_loss, rgb_loss, semantic_loss, slow_center_loss
-from pvlff.occupancy import OccupancyGrid
-from pvlff.rendering import camera_rays, composite, midpoints, render_weights, stratified_bins
-from pvlff.slow_center import EmaCopy, MaskCentres
+from pvlff.model.bounds import SceneCube
+from pvlff.model.field import build_field
+from pvlff.model.losses import contrastive_loss, depth_loss, psnr, rgb_loss, semantic_loss, slow_center_loss
+from pvlff.model.rendering import camera_rays, composite, midpoints, render_weights, stratified_bins
+from pvlff.model.settings import LossSettings, SamplingSettings, SlowCenterSettings, from_mapping
+from pvlff.model.slow_center import EmaCopy, MaskCentres
 
 
 class PanopticFieldModule(LightningModule):
+    """Every constructor argument but the cameras is a plain value saved as a hyperparameter, so
+    that `load_from_checkpoint(path)` alone rebuilds the field (the cameras come back from the
+    state dict)."""
+
     def __init__(
         self,
-        field: PanopticField,
-        occupancy: OccupancyGrid,
-        cube: SceneCube,
-        intrinsics: torch.Tensor,  # [3, 3]
-        poses: torch.Tensor,  # [N, 4, 4] camera-to-world
+        model: dict,  # the resolved `model` config group (conf/model/pvlff.yaml)
+        cube_centre: list[float],  # [3] metres
+        cube_half: float,  # metres
+        semantic_dim: int,  # the semantic teacher's channels, 0 without one
+        num_masks: int,  # instance masks of the scene's teacher, over all frames
+        num_frames: int,
         scene_fingerprint: str,  # written into checkpoints, checked by evaluation
-        num_masks: int,
-        sampling: dict,
-        semantic_rendering: str,
-        background: float,
-        losses: dict,
-        slow_center: dict,
-        optimizer,
-        scheduler,
-        feature_lr: float | None,
+        intrinsics: torch.Tensor | None = None,  # [3, 3]
+        poses: torch.Tensor | None = None,  # [num_frames, 4, 4] camera-to-world
     ):
         super().__init__()
-        if semantic_rendering not in ("per_sample", "deferred"):
-            raise ValueError(f"semantic_rendering must be per_sample or deferred, got {semantic_rendering!r}")
-        self.field, self.occupancy, self.cube = field, occupancy, cube
-        self.scene_fingerprint = scene_fingerprint
+        self.save_hyperparameters(ignore=["intrinsics", "poses"])
+        if model["semantic_rendering"] not in ("per_sample", "deferred"):
+            raise ValueError(f"semantic_rendering must be per_sample or deferred, got {model['semantic_rendering']!r}")
+        self.cube = SceneCube(np.asarray(cube_centre, dtype=np.float64), float(cube_half))
+        self.field = build_field(model, 2 * self.cube.half, semantic_dim)
+        self.occupancy = instantiate(model["occupancy"])
+        self.scene_fingerprint = scene_fingerprint  # a hyperparameter: evaluation checks it against the scene
         # steps taken, kept in the state dict: a loaded field renders as its training left it
         self.register_buffer("steps_trained", torch.zeros((), dtype=torch.long))
-        self.register_buffer("intrinsics", intrinsics.float())
-        self.register_buffer("poses", poses.float())
-        self.sampling, self.semantic_rendering, self.background = sampling, semantic_rendering, background
-        self.loss_cfg, self.slow_cfg = losses, slow_center
-        self.optimizer_factory, self.scheduler_factory, self.feature_lr = optimizer, scheduler, feature_lr
-        self.use_slow_center = bool(slow_center["enabled"]) and field.instance is not None and num_masks > 0
+        self.register_buffer("intrinsics", torch.zeros(3, 3) if intrinsics is None else intrinsics.float())
+        self.register_buffer("poses", torch.zeros(num_frames, 4, 4) if poses is None else poses.float())
+        self.sampling = from_mapping(SamplingSettings, model["sampling"], "model.sampling")
+        self.loss_cfg = from_mapping(LossSettings, model["losses"], "model.losses")
+        self.slow_cfg = from_mapping(SlowCenterSettings, model["slow_center"], "model.slow_center")
+        self.semantic_rendering, self.background = model["semantic_rendering"], model["background"]
+        self.feature_lr = model["feature_lr"]
+        self.use_slow_center = self.slow_cfg.enabled and self.field.instance is not None and num_masks > 0
         if self.use_slow_center:
-            self.ema = EmaCopy(field, slow_center["ema_decay"])
-            self.centres = MaskCentres(num_masks, field.instance_dim, slow_center["centre_momentum"])
+            self.ema = EmaCopy(self.field, self.slow_cfg.ema_decay)
+            self.centres = MaskCentres(num_masks, self.field.instance_dim, self.slow_cfg.centre_momentum)
 
     # rendering -------------------------------------------------------------------------------
     def _edges(self, origins, dirs, near, far) -> torch.Tensor:
         s = self.sampling
-        warm = self.occupancy.updates > 0 and self.steps_trained >= s["warmup_steps"]
+        warm = self.occupancy.updates > 0 and self.steps_trained >= s.warmup_steps
         if not warm:
-            return stratified_bins(near, far, s["dense_samples"], jitter=self.training)
+            return stratified_bins(near, far, s.dense_samples, jitter=self.training)
         # rendering whole views affords more samples than a training step (same grid, same field)
-        key = "" if self.training else "render_"
+        importance, uniform = s.importance(self.training)
         return self.occupancy.sample(
             origins,
             dirs,
             near,
             far,
             self.cube.to_unit,
-            s["probes"],
-            s[f"{key}importance_samples"],
-            s[f"{key}uniform_samples"],
+            s.probes,
+            importance,
+            uniform,
             self.training,
-            self.occupancy.resolution / (s["importance_depth_cells"] * 2 * self.cube.half),
+            self.occupancy.resolution / (s.importance_depth_cells * 2 * self.cube.half),
         )
 
     def render_rays(self, origins: torch.Tensor, dirs: torch.Tensor, features: bool = True) -> dict[str, torch.Tensor]:
         """Render rays [R, 3]: rgb [R, 3], depth [R] (planar), opacity [R], and with `features`
         semantic [R, C], instance [R, D] (normalised), the feature samples' weights [R, K] and
         points [R, K, 3]."""
-        near, far = self.cube.ray_range(origins, dirs, self.sampling["min_near"])
+        near, far = self.cube.ray_range(origins, dirs, self.sampling.min_near)
         edges = self._edges(origins, dirs, near, far)
         t = midpoints(edges)  # [R, S]
         r, s = t.shape
@@ -94,7 +99,7 @@ class PanopticFieldModule(LightningModule):
             return result
         # the feature heads see only the K samples of highest weight per ray: the rest add almost
         # nothing to a composite that is normalised (F_I) or dominated by the surface (F_S)
-        k = min(s, self.sampling["feature_samples"] or s)
+        k = min(s, self.sampling.feature_samples or s)
         keep = weights.detach().topk(k, dim=-1).indices if k < s else torch.arange(s, device=t.device).expand(r, s)
         weights = weights.gather(1, keep)
         points = points.gather(1, keep[..., None].expand(r, k, 3))
@@ -149,45 +154,42 @@ class PanopticFieldModule(LightningModule):
             pieces.append(piece)
         return {k: torch.cat([p[k] for p in pieces]).cpu() for k in pieces[0]}
 
-    def on_save_checkpoint(self, checkpoint: dict) -> None:
-        checkpoint["scene_fingerprint"] = self.scene_fingerprint
-
     # training --------------------------------------------------------------------------------
     def _density_at(self, unit_points: torch.Tensor) -> torch.Tensor:
         return torch.cat([self.field.geometry(chunk)[0] for chunk in unit_points.split(65536)])
 
     def training_step(self, batch: dict[str, torch.Tensor], batch_idx: int) -> torch.Tensor:
         s = self.sampling
-        if self.steps_trained % s["occupancy_every"] == 0:
+        if self.steps_trained % s.occupancy_every == 0:
             self.occupancy.update(self._density_at)
         origins, dirs = self.rays_of(batch)
         out = self.render_rays(origins, dirs)
         w = self.loss_cfg
         terms = {
             "rgb": rgb_loss(out["rgb"], batch["rgb"]),
-            "depth": depth_loss(out["depth"], batch["depth"], w["min_depth"]),
+            "depth": depth_loss(out["depth"], batch["depth"], w.min_depth),
         }
         if "semantic" in out and "teacher" in batch:
             terms["semantic"] = semantic_loss(out["semantic"], batch["teacher"])
         if "instance" in out:
             terms["contrastive"] = self._contrastive(out, batch)
-        loss = sum(w["weights"][k] * v for k, v in terms.items())
+        loss = sum(w.weights[k] * v for k, v in terms.items())
         for k, v in terms.items():
             self.log(f"train/loss_{k}", v, prog_bar=k == "rgb")
         self.log("train/loss", loss)
-        self.log("train/psnr", -10 * torch.log10(terms["rgb"].detach()), prog_bar=True)
+        self.log("train/psnr", psnr(out["rgb"].detach(), batch["rgb"]), prog_bar=True)
         self.log("train/samples_per_ray", out["samples_per_ray"])
         self.log("train/rays", float(len(origins)))  # this rank's share under DDP
         return loss
 
     def _contrastive(self, out: dict, batch: dict) -> torch.Tensor:
-        g = self.loss_cfg["group_size"]
+        g = self.loss_cfg.group_size
         feats = out["instance"].view(-1, g, out["instance"].shape[-1])
         ids = batch["mask_id"]
         real = ids >= 0  # groups of frames with masks
         if not real.any():
             return feats.sum() * 0.0
-        loss = contrastive_loss(feats[real], self.loss_cfg["temperature"])
+        loss = contrastive_loss(feats[real], self.loss_cfg.temperature)
         if self.use_slow_center:
             anchors = feats[real, 0]
             with torch.no_grad():  # the EMA branch on the anchors' own samples, composited with their weights
@@ -197,7 +199,7 @@ class PanopticFieldModule(LightningModule):
                 ema_anchor = composite(weights, ema_feats)
             centre, seen = self.centres.lookup(ids[real])
             if seen.any():
-                loss = loss + self.slow_cfg["weight"] * slow_center_loss(anchors[seen], centre[seen])
+                loss = loss + self.slow_cfg.weight * slow_center_loss(anchors[seen], centre[seen])
             all_ema = torch.zeros(len(ids), ema_anchor.shape[-1], dtype=ema_anchor.dtype, device=ema_anchor.device)
             all_ema[real] = ema_anchor
             all_ids, all_ema = self._from_every_rank(ids, all_ema)  # every rank folds in the same anchors
@@ -233,8 +235,9 @@ class PanopticFieldModule(LightningModule):
             }
             for (table, feature), params in groups.items()
         ]
-        optimizer = self.optimizer_factory(param_groups)
+        optimizer = instantiate(self.hparams.model["optimizer"])(param_groups)  # partials: conf/model/pvlff.yaml
+        scheduler = instantiate(self.hparams.model["scheduler"])(optimizer)
         return {
             "optimizer": optimizer,
-            "lr_scheduler": {"scheduler": self.scheduler_factory(optimizer), "interval": "step"},
+            "lr_scheduler": {"scheduler": scheduler, "interval": "step"},
         }

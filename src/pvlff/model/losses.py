@@ -4,11 +4,17 @@ from __future__ import annotations
 
 import torch
 import torch.nn.functional as F
+from torchmetrics.functional.image import peak_signal_noise_ratio
 
 
 def rgb_loss(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     """Mean squared error of colours [R, 3]."""
     return F.mse_loss(pred, target)
+
+
+def psnr(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Peak signal-to-noise ratio (dB) of colours in [0, 1], any matching shapes (rays or a view)."""
+    return peak_signal_noise_ratio(pred, target, data_range=1.0)
 
 
 def depth_loss(pred: torch.Tensor, target: torch.Tensor, min_depth: float) -> torch.Tensor:

@@ -4,18 +4,15 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
+import torch.nn.functional as F
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-import torch.nn.functional as F  # noqa: E402
-
-from data_modules.label_colors import class_colors  # noqa: E402
-from data_modules.scene import Scene  # noqa: E402
-from pvlff.pictures import mask_overlay, pca_basis, pca_rgb  # noqa: E402
-from pvlff.teachers.base import FeatureTeacher  # noqa: E402
+from data_modules.label_colors import class_colors
+from data_modules.scene import Scene
+from pvlff.teachers.base import FeatureTeacher
+from pvlff.viz.features import mask_overlay, pca_basis, pca_rgb
+from pvlff.viz.figure import Picture, picture_grid, save_figure
 
 
 def upsample(features: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -33,13 +30,16 @@ def _panels_features(scene: Scene, outputs: dict[int, np.ndarray], teacher: Feat
         prompts = teacher.encode_text(names)
         palette = class_colors(len(scene.classes), scene.classes.void_id)
     for index, feats in outputs.items():
-        row = [(scene.rgb[index], f"frame {scene.frame_ids[index]}"), (pca_rgb(feats, basis), f"PCA of {feats.shape}")]
+        row = [
+            Picture(scene.rgb[index], f"frame {scene.frame_ids[index]}"),
+            Picture(pca_rgb(feats, basis), f"PCA of {feats.shape}"),
+        ]
         if labelled:
             up = upsample(feats, scene.image_size)
             pred = ids[(up @ prompts.T).argmax(-1)]
-            row.append((palette[pred], "argmax over class prompts"))
+            row.append(Picture(palette[pred], "argmax over class prompts"))
             if scene.semantic is not None:
-                row.append((palette[scene.semantic[index]], "ground truth"))
+                row.append(Picture(palette[scene.semantic[index]], "ground truth"))
         yield row
 
 
@@ -47,30 +47,14 @@ def _panels_masks(scene: Scene, outputs: dict[int, np.ndarray]):
     for index, masks in outputs.items():
         depth = masks.sum(0)
         yield [
-            (scene.rgb[index], f"frame {scene.frame_ids[index]}"),
-            (mask_overlay(scene.rgb[index], masks, alpha=0.7), f"{len(masks)} masks"),
-            (depth, "masks per pixel (nesting)"),
+            Picture(scene.rgb[index], f"frame {scene.frame_ids[index]}"),
+            Picture(mask_overlay(scene.rgb[index], masks, alpha=0.7), f"{len(masks)} masks"),
+            Picture(depth, "masks per pixel (nesting)", cmap="viridis", colorbar=True),
         ]
 
 
 def write_teacher_preview(scene: Scene, kind: str, outputs: dict[int, np.ndarray], teacher, path: Path) -> None:
     """`outputs`: frame index -> the teacher's output for it ([h, w, C] features or [M, H, W] masks)."""
     rows = list(_panels_features(scene, outputs, teacher) if kind == "features" else _panels_masks(scene, outputs))
-    cols = max(len(r) for r in rows)
-    fig, axes = plt.subplots(len(rows), cols, figsize=(3.0 * cols, 2.4 * len(rows) + 0.5), squeeze=False)
-    for r, row in enumerate(rows):
-        for c in range(cols):
-            ax = axes[r, c]
-            ax.axis("off")
-            if c < len(row):
-                img, title = row[c]
-                if img.ndim == 2:
-                    im = ax.imshow(img, cmap="viridis")
-                    fig.colorbar(im, ax=ax, fraction=0.035, pad=0.02)
-                else:
-                    ax.imshow(img, interpolation="nearest")
-                ax.set_title(title, fontsize=8)
-    fig.suptitle(f"{scene.name}: teacher {teacher.name} ({kind})", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
+    fig = picture_grid(rows, f"{scene.name}: teacher {teacher.name} ({kind})", cell=(3.0, 2.4))
+    save_figure(fig, path, dpi=100)

@@ -7,15 +7,18 @@ The ablation switches are the columns of the paper's Table III:
   heads sharing one trunk (HHE_2 with feature_hhe, else HHE_1's F_G);
 - instance_feature: the instance head exists;
 - semantic_dim = 0: no semantic teacher, no semantic head.
-(Slow-center is a loss switch, in pvlff.losses.)
+(Slow-center is a loss switch, in pvlff.model.losses.)
 """
 
 from __future__ import annotations
 
+import math
+
 import torch
+from hydra.utils import instantiate
 from torch import nn
 
-from pvlff.encoding import HybridHashEncoding
+from pvlff.model.encoding import HybridHashEncoding
 
 
 class _TruncExp(torch.autograd.Function):
@@ -148,3 +151,28 @@ class PanopticField(nn.Module):
         """Every output at every point: sigma, rgb, and the feature heads' (see `features`)."""
         sigma, rgb, geo = self.reconstruction(x, dirs)
         return {"sigma": sigma, "rgb": rgb, **self.features(x, geo)}
+
+
+def hybrid_hash_encoding(settings: dict, cube_side: float) -> HybridHashEncoding:
+    """An HHE from its config (conf/model/hhe/): the grid's finest resolution follows the scene
+    cube's side (metres) / finest_cell_m unless the config fixes it."""
+    grid = settings["grid"]
+    finest = grid["finest_resolution"] or math.ceil(cube_side / settings["finest_cell_m"])
+    return HybridHashEncoding(instantiate(grid, finest_resolution=finest), instantiate(settings["frequency"]))
+
+
+def build_field(model: dict, cube_side: float, semantic_dim: int) -> PanopticField:
+    """The field of the model settings (conf/model/pvlff.yaml, resolved) for a scene cube of side
+    `cube_side` metres and a semantic teacher of `semantic_dim` channels (0: none)."""
+    return PanopticField(
+        hhe_1=hybrid_hash_encoding(model["hhe_1"], cube_side),
+        hhe_2=hybrid_hash_encoding(model["hhe_2"], cube_side) if model["feature_hhe"] else None,
+        geo_feat_dim=model["geo_feat_dim"],
+        density_mlp=model["density_mlp"],
+        color_mlp=model["color_mlp"],
+        semantic_dim=semantic_dim,
+        semantic_mlp=model["semantic_mlp"],
+        instance_dim=model["instance_dim"] if model["instance_feature"] else 0,
+        instance_mlp=model["instance_mlp"],
+        feature_decoupling=model["feature_decoupling"],
+    )

@@ -9,30 +9,24 @@ from pathlib import Path
 
 import numpy as np
 from hydra.utils import instantiate
-from omegaconf import DictConfig, OmegaConf
+from omegaconf import DictConfig
 from tqdm import tqdm
 
 from data_modules.atomic import atomic_file
 from data_modules.scene import Scene
-from data_modules.teacher_cache import CacheError, entry_path, open_writer, pack_masks, scene_fingerprint, unpack_masks
-from pvlff.teachers.preview import write_teacher_preview
+from data_modules.teacher_cache import (
+    CacheError,
+    open_writer,
+    pack_masks,
+    scene_fingerprint,
+    teacher_entry,
+    unpack_masks,
+)
+from pvlff.viz.teacher_preview import write_teacher_preview
 
 log = logging.getLogger(__name__)
 
 ROLES = {"vl": "features", "instance": "masks"}  # teacher config group -> cache kind
-
-
-def teacher_entry(cache_root: Path, scene: Scene, teacher_cfg: DictConfig, fingerprint: str) -> tuple[Path, dict]:
-    """Where a teacher's cache entry for a scene lives, and what identifies it."""
-    settings = OmegaConf.to_container(teacher_cfg, resolve=True)
-    identity = {
-        "teacher": teacher_cfg.name,
-        "settings": settings,
-        "scene": scene.name,
-        "scene_fingerprint": fingerprint,
-        "frames": list(scene.frame_ids),
-    }
-    return entry_path(cache_root, scene.name, teacher_cfg.name, settings, fingerprint), identity
 
 
 def _checked(kind: str, output: np.ndarray, teacher, scene: Scene, index: int) -> np.ndarray:

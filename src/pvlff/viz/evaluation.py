@@ -5,14 +5,16 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import matplotlib.pyplot as plt
+import numpy as np
+from tqdm import tqdm
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from data_modules.label_colors import class_colors, instance_colors  # noqa: E402
-from pvlff.instances import InstanceClusters  # noqa: E402
+from data_modules.label_colors import class_colors, instance_colors
+from data_modules.scene import Scene
+from pvlff.inference.clustering import InstanceClusters
+from pvlff.inference.panoptic import PanopticPrediction, fuse
+from pvlff.viz.features import pca_basis, pca_rgb
+from pvlff.viz.figure import Picture, picture_grid, save_figure
 
 
 def boundaries(ids: np.ndarray) -> np.ndarray:
@@ -31,26 +33,47 @@ def panoptic_overlay(rgb: np.ndarray, semantic: np.ndarray, instance: np.ndarray
     return out
 
 
-def _save(fig, path: Path) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-
-
-def view_panel(path: Path, title: str, pictures: list[tuple[np.ndarray, str]]) -> None:
-    """Pictures [(image, caption)] side by side in one PNG."""
-    fig, axes = plt.subplots(1, len(pictures), figsize=(2.6 * len(pictures), 2.5))
-    for ax, (img, caption) in zip(np.atleast_1d(axes), pictures, strict=True):
-        ax.imshow(img, cmap="turbo" if img.ndim == 2 else None, interpolation="nearest")
-        ax.set_title(caption, fontsize=8)
-        ax.axis("off")
-    fig.suptitle(title, fontsize=9)
-    fig.tight_layout()
-    _save(fig, path)
-
-
 def class_picture(semantic: np.ndarray, num_classes: int, void_id: int) -> np.ndarray:
     return class_colors(num_classes, void_id)[np.clip(semantic, 0, num_classes - 1)]
+
+
+def write_panels(
+    out_dir: Path,
+    scene: Scene,
+    frames: np.ndarray,
+    views: list[dict],
+    pred: PanopticPrediction,
+    clusters: InstanceClusters | None,
+    leaf: np.ndarray | None,
+) -> None:
+    """A panel per evaluated view in out_dir/panels/ (RGB, classes raw and denoised, instances,
+    the panoptic overlay, PCA of F_S and F_I), and the hierarchy figure of the first view."""
+    classes = scene.classes
+    n, void = len(classes), classes.void_id
+    for i, frame in enumerate(tqdm(frames, desc="panels", unit="view")):
+        v = views[i]
+        row = [Picture(scene.rgb[frame], "ground truth"), Picture(np.clip(v["rgb"], 0, 1), "rendered")]
+        row.append(Picture(class_picture(scene.semantic[frame], n, void), "GT classes"))
+        if pred.semantic is not None:
+            row.append(Picture(class_picture(pred.semantic[i], n, void), "classes"))
+        if pred.denoised is not None:
+            row.append(Picture(class_picture(pred.denoised[i], n, void), "denoised"))
+        if pred.segments is not None:
+            segments = pred.segments[i]
+            row.append(Picture(instance_colors(segments), "instances"))
+            sem = pred.denoised[i] if pred.denoised is not None else np.full(segments.shape, void)
+            pan = fuse(sem, segments, classes.thing_mask)
+            row.append(Picture(panoptic_overlay(scene.rgb[frame], sem, pan, class_colors(n, void)), "panoptic"))
+        if "semantic_pca" in v:
+            row.append(Picture(v["semantic_pca"], "PCA of F_S"))
+        if "instance" in v:
+            row.append(Picture(pca_rgb(v["instance"], pca_basis(v["instance"], 20000, 0)), "PCA of F_I"))
+        fig = picture_grid([row], f"{scene.name} view {scene.frame_ids[frame]}")
+        save_figure(fig, out_dir / "panels" / f"{scene.frame_ids[frame]}.png")
+    if clusters is not None:
+        hierarchy_figure(
+            out_dir / "hierarchy.png", clusters, scene.rgb[frames[0]], leaf[0], f"{scene.name}: instance hierarchy"
+        )
 
 
 def hierarchy_figure(path: Path, clusters: InstanceClusters, rgb: np.ndarray, leaf_ids: np.ndarray, title: str) -> None:
@@ -96,4 +119,4 @@ def hierarchy_figure(path: Path, clusters: InstanceClusters, rgb: np.ndarray, le
         ax.axis("off")
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)

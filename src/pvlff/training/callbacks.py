@@ -5,38 +5,28 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
+import torch
+from lightning import Callback, LightningModule, Trainer
+from lightning.pytorch.callbacks import ModelCheckpoint
+from PIL import Image
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-import torch  # noqa: E402
-from lightning import Callback, LightningModule, Trainer  # noqa: E402
-from lightning.pytorch.callbacks import ModelCheckpoint  # noqa: E402
-
-from data_modules.scene import Scene  # noqa: E402
-from pvlff.pictures import pca_basis, pca_rgb  # noqa: E402
+from data_modules.scene import Scene
+from pvlff.model.losses import psnr
+from pvlff.viz.features import pca_basis, pca_rgb
+from pvlff.viz.figure import Picture, figure_pixels, picture_grid
 
 
 def panel_image(scene: Scene, frame: int, out: dict[str, torch.Tensor], step: int) -> np.ndarray:
     """[H', W', 3] uint8 picture: GT and rendered RGB, depth, PCA of F_S and of F_I."""
-    panels = [(scene.rgb[frame], "ground truth"), (out["rgb"].clamp(0, 1).numpy(), "rendered")]
-    panels.append((out["depth"].numpy(), "depth [m]"))
+    row = [Picture(scene.rgb[frame], "ground truth"), Picture(out["rgb"].clamp(0, 1).numpy(), "rendered")]
+    row.append(Picture(out["depth"].numpy(), "depth [m]"))
     for key, title in (("semantic", "PCA of F_S"), ("instance", "PCA of F_I")):
         if key in out:
             feats = out[key].numpy()
-            panels.append((pca_rgb(feats, pca_basis(feats, 20000, 0)), title))
-    fig, axes = plt.subplots(1, len(panels), figsize=(2.8 * len(panels), 2.6))
-    for ax, (img, title) in zip(axes, panels, strict=True):
-        ax.imshow(img, cmap="turbo" if img.ndim == 2 else None)
-        ax.set_title(title, fontsize=9)
-        ax.axis("off")
-    fig.suptitle(f"{scene.name}: held-out view {scene.frame_ids[frame]}, step {step}", fontsize=10)
-    fig.tight_layout()
-    fig.canvas.draw()
-    picture = np.asarray(fig.canvas.buffer_rgba())[..., :3].copy()
-    plt.close(fig)
-    return picture
+            row.append(Picture(pca_rgb(feats, pca_basis(feats, 20000, 0)), title))
+    title = f"{scene.name}: held-out view {scene.frame_ids[frame]}, step {step}"
+    return figure_pixels(picture_grid([row], title, cell=(2.8, 2.6)))
 
 
 class HeldOutPanel(Callback):
@@ -57,14 +47,13 @@ class HeldOutPanel(Callback):
         module.eval()
         out = module.render_image(self.frame, self.scene.image_size, self.chunk)
         module.train(was_training)
-        gt = torch.from_numpy(self.scene.rgb[self.frame] / 255.0).float()
-        psnr = float(-10 * torch.log10(((out["rgb"] - gt) ** 2).mean()))
+        score = float(psnr(out["rgb"], torch.from_numpy(self.scene.rgb[self.frame] / 255.0).float()))
         step = trainer.global_step
         picture = panel_image(self.scene, self.frame, out, step)
         self.dirpath.mkdir(parents=True, exist_ok=True)
-        plt.imsave(self.dirpath / f"step-{step:06d}.png", picture)
+        Image.fromarray(picture).save(self.dirpath / f"step-{step:06d}.png")
         for logger in trainer.loggers:
-            logger.log_metrics({"val/psnr": psnr}, step=step)
+            logger.log_metrics({"val/psnr": score}, step=step)
             experiment = getattr(logger, "experiment", None)
             if hasattr(experiment, "add_image"):  # TensorBoard
                 experiment.add_image("val/panel", picture, step, dataformats="HWC")
@@ -86,8 +75,12 @@ class StepCheckpoint(ModelCheckpoint):
     last.ckpt (what pvlff-eval and resuming read) at step 2500."""
 
     def on_train_end(self, trainer: Trainer, module: LightningModule) -> None:
-        if self._last_global_step_saved != trainer.global_step:
-            candidates = self._monitor_candidates(trainer)
-            self._save_topk_checkpoint(trainer, candidates)
-            self._save_last_checkpoint(trainer, candidates)
+        # public API only: the step's file named by format_checkpoint_name, written by the trainer
+        # (on every DDP rank: saving synchronises them); best_k_models holds every file saved so far
+        metrics = {"epoch": torch.tensor(trainer.current_epoch), "step": torch.tensor(trainer.global_step)}
+        step_file = self.format_checkpoint_name(metrics)
+        if step_file not in self.best_k_models:
+            trainer.save_checkpoint(step_file)
+            if self.save_last:
+                trainer.save_checkpoint(Path(self.dirpath) / f"{self.CHECKPOINT_NAME_LAST}{self.FILE_EXTENSION}")
         super().on_train_end(trainer, module)

@@ -10,9 +10,9 @@ from omegaconf import DictConfig, OmegaConf
 
 from data_modules.atomic import atomic_file
 from data_modules.classes import ClassSet
-from data_modules.contact_sheet import write_contact_sheet
 from data_modules.procedural.generator import generate_scene
 from data_modules.readers.builtin import MANIFEST, read_manifest, write_scene
+from pvlff.viz.contact_sheet import write_contact_sheet
 
 log = logging.getLogger(__name__)
 

@@ -16,16 +16,17 @@ from tqdm import tqdm
 from data_modules.label_colors import class_colors, instance_colors
 from data_modules.ply import write_ply
 from data_modules.scene import Scene
-from data_modules.teacher_cache import FeatureCache, MaskCache, scene_fingerprint
-from pvlff.eval_pictures import class_picture, hierarchy_figure, panoptic_overlay, view_panel
-from pvlff.instances import InstanceClusters, fit_clusters
-from pvlff.metrics import instance_coverage, scene_panoptic_quality, semantic_scores
-from pvlff.module import PanopticFieldModule
-from pvlff.panoptic import denoise_majority, denoise_similarity, fuse
-from pvlff.pictures import pca_basis, pca_rgb
-from pvlff.prompts import Prompts, encode_prompts, prompt_words
-from pvlff.results_table import metrics_table
-from pvlff.train import build_module, open_teacher
+from data_modules.teacher_cache import scene_fingerprint
+from pvlff.inference.clustering import InstanceClusters, fit_clusters
+from pvlff.inference.panoptic import fuse, predict_labels
+from pvlff.inference.prompts import Prompts, encode_prompts, prompt_words
+from pvlff.inference.scoring import score
+from pvlff.inference.teacher_baseline import teacher_prediction
+from pvlff.model.build import open_teachers
+from pvlff.model.module import PanopticFieldModule
+from pvlff.viz.evaluation import write_panels
+from pvlff.viz.features import pca_basis, pca_rgb
+from pvlff.viz.metrics_table import metrics_table
 
 log = logging.getLogger(__name__)
 
@@ -57,29 +58,23 @@ def train_overrides(run: Path) -> list[str] | None:
 
 
 def load_field(run: Path, checkpoint: str) -> tuple[DictConfig, Scene, PanopticFieldModule, dict]:
-    """The run's training config, scene, module with the checkpoint's weights, and its caches."""
+    """The run's training config, scene, the module its checkpoint rebuilds, and the teacher caches
+    (for the 2D baseline)."""
     train_cfg = OmegaConf.load(run / ".hydra" / "config.yaml")
     ckpt_path = Path(checkpoint) if Path(checkpoint).is_absolute() else run / "checkpoints" / checkpoint
     if not ckpt_path.is_file():
         raise FileNotFoundError(f"{ckpt_path}: no such checkpoint")
     scene: Scene = instantiate(train_cfg.data.reader)
     fingerprint = scene_fingerprint(scene)
-    caches = {"vl": open_teacher(train_cfg, "vl", scene, fingerprint)}
-    caches["instance"] = (
-        open_teacher(train_cfg, "instance", scene, fingerprint) if train_cfg.model.instance_feature else None
-    )
-    module, _ = build_module(train_cfg, scene, fingerprint, caches["vl"], caches["instance"])
-    state = torch.load(ckpt_path, map_location="cpu", weights_only=False)
-    if state.get("scene_fingerprint") != fingerprint:
-        raise CheckpointError(f"{ckpt_path}: trained on another scene (or another version of {scene.name!r})")
     try:
-        module.load_state_dict(state["state_dict"])
-    except RuntimeError as err:
-        raise CheckpointError(f"{ckpt_path}: does not fit the run's model configuration: {err}") from err
+        module = PanopticFieldModule.load_from_checkpoint(ckpt_path, map_location="cpu")
+    except (RuntimeError, KeyError, TypeError) as err:
+        raise CheckpointError(f"{ckpt_path}: not a checkpoint of this version of pvlff-train: {err}") from err
+    if module.scene_fingerprint != fingerprint:
+        raise CheckpointError(f"{ckpt_path}: trained on another scene (or another version of {scene.name!r})")
     module.eval()
-    caches["checkpoint"] = ckpt_path
-    caches["step"] = int(state.get("global_step", -1))
-    return train_cfg, scene, module, caches
+    features, masks = open_teachers(train_cfg, scene, fingerprint)
+    return train_cfg, scene, module, {"vl": features, "instance": masks, "checkpoint": ckpt_path}
 
 
 def check_views_in_bounds(module: PanopticFieldModule, scene: Scene, frames: np.ndarray) -> None:
@@ -157,88 +152,6 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
     return clusters
 
 
-def score(
-    semantic: np.ndarray | None,
-    denoised: np.ndarray | None,
-    segments: np.ndarray | None,
-    gt_semantic: np.ndarray,
-    gt_instance: np.ndarray,
-    scene: Scene,
-    min_class_fraction: float,
-    panoptic_classes: str,
-) -> dict:
-    """The metric keys (0-100) of one prediction: PQ^scene (the raw or denoised classes, as
-    `panoptic_classes` says, fused with the instances), mIoU and mAcc raw and denoised, mCov and
-    mWCov; None where not predicted."""
-    classes = scene.classes
-    out = dict.fromkeys(
-        ("pq_scene", "pq_scene_filtered", "sq", "rq", "miou", "macc", "miou_denoised", "macc_denoised", "mcov", "mwcov")
-    )
-    if semantic is not None:
-        raw = semantic_scores(
-            np.where(semantic < 0, classes.void_id, semantic), gt_semantic, len(classes), classes.void_id
-        )
-        out["miou"], out["macc"] = raw["miou"], raw["macc"]
-    if denoised is not None and segments is not None:
-        den = semantic_scores(
-            np.where(denoised < 0, classes.void_id, denoised), gt_semantic, len(classes), classes.void_id
-        )
-        out["miou_denoised"], out["macc_denoised"] = den["miou"], den["macc"]
-        if panoptic_classes not in ("raw", "denoised"):
-            raise ValueError(f"panoptic_classes must be raw or denoised, got {panoptic_classes!r}")
-        chosen = semantic if panoptic_classes == "raw" else denoised
-        pred_sem = np.where(chosen < 0, classes.void_id, chosen)
-        pred_inst = fuse(pred_sem, segments, classes.thing_mask)
-        args = (pred_sem, pred_inst, gt_semantic, gt_instance, classes.thing_ids, classes.void_id)
-        pq = scene_panoptic_quality(*args)
-        out.update(pq_scene=pq["pq"], sq=pq["sq"], rq=pq["rq"])
-        out["pq_scene_filtered"] = scene_panoptic_quality(*args, min_class_fraction=min_class_fraction)["pq"]
-    if segments is not None:
-        cov = instance_coverage(segments, gt_semantic, gt_instance, classes.thing_ids)
-        out["mcov"], out["mwcov"] = cov["mcov"], cov["mwcov"]
-    return out
-
-
-def denoise(cfg: DictConfig, prompts: Prompts, similarity: np.ndarray, segments: np.ndarray) -> np.ndarray:
-    """Class ids after denoising inside instances: majority vote or mean similarity."""
-    if cfg.denoise == "majority":
-        return denoise_majority(prompts.class_ids[similarity.argmax(-1)], segments)
-    if cfg.denoise == "similarity":
-        return prompts.class_ids[denoise_similarity(similarity, segments)]
-    raise ValueError(f"denoise must be majority or similarity, got {cfg.denoise!r}")
-
-
-def teacher_baseline(
-    cfg: DictConfig, scene: Scene, frames: np.ndarray, features: FeatureCache | None, masks: MaskCache | None, prompts
-) -> dict:
-    """The 2D teachers alone on the same views: teacher semantics per pixel (nearest teacher
-    cell), teacher masks as instances (each pixel in its smallest mask; ids per frame only)."""
-    h, w = scene.image_size
-    semantic = denoised = segments = None
-    if masks is not None:
-        segments = np.zeros((len(frames), h, w), np.int64)
-        next_id = 1
-        for i, f in enumerate(frames):
-            m = masks.frame(int(f))
-            order = np.argsort(-m.reshape(len(m), -1).sum(1))  # large first, so the smallest mask wins
-            for k in order:
-                segments[i][m[k]] = next_id + k
-            next_id += len(m)
-    if features is not None and prompts is not None:
-        similarity = []
-        for f in frames:
-            feats = features.frame(int(f))
-            rows = np.minimum(((np.arange(h) + 0.5) * feats.shape[0] / h).astype(int), feats.shape[0] - 1)
-            cols = np.minimum(((np.arange(w) + 0.5) * feats.shape[1] / w).astype(int), feats.shape[1] - 1)
-            similarity.append(prompts.classify(np.asarray(feats[rows][:, cols], np.float32))[1])
-        similarity = np.stack(similarity)
-        semantic = prompts.class_ids[similarity.argmax(-1)]
-        if segments is not None:
-            denoised = denoise(cfg, prompts, similarity, segments)
-    gt = (scene.semantic[frames], scene.instance[frames])
-    return score(semantic, denoised, segments, *gt, scene, cfg.min_class_fraction, cfg.panoptic_classes)
-
-
 def evaluate(cfg: DictConfig) -> dict:
     """Score a trained field (and the 2D teachers) and write metrics.json, metrics.md, panels,
     the hierarchy figure and the panoptic point clouds into the run folder of this stage."""
@@ -247,6 +160,7 @@ def evaluate(cfg: DictConfig) -> dict:
     run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
     checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
     train_cfg, scene, module, caches = load_field(run, checkpoint)
+    step = int(module.steps_trained)
     if scene.semantic is None or scene.instance is None:
         raise ValueError(f"scene {scene.name!r} has no ground-truth labels to evaluate against")
     if cfg.views not in scene.split:
@@ -255,29 +169,28 @@ def evaluate(cfg: DictConfig) -> dict:
     check_views_in_bounds(module, scene, frames)
     prompts = semantic_prompts(cfg, train_cfg, scene)
     views = render_views(module, scene, frames, prompts, cfg.chunk)
-    gt_sem, gt_inst = scene.semantic[frames], scene.instance[frames]
+    gt = (scene.semantic[frames], scene.instance[frames])
+    scoring = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
 
     clusters = leaf = segments = None
     if "instance" in views[0]:
         feats = np.stack([v["instance"] for v in views])  # [V, H, W, D]
         path = caches["checkpoint"].with_suffix(".clusters.npz")
-        clusters = cluster_instances(cfg, feats.reshape(-1, feats.shape[-1]), path, caches["step"])
+        clusters = cluster_instances(cfg, feats.reshape(-1, feats.shape[-1]), path, step)
         leaf = clusters.assign(feats)
         segments = clusters.segments(leaf, min(cfg.instances.level, clusters.levels - 1))
-    semantic = denoised = None
-    if prompts is not None:
-        similarity = np.stack([v["similarity"] for v in views])
-        semantic = prompts.class_ids[similarity.argmax(-1)]
-        denoised = denoise(cfg, prompts, similarity, segments) if segments is not None else None
+    similarity = np.stack([v["similarity"] for v in views]) if prompts is not None else None
+    pred = predict_labels(prompts, similarity, segments, cfg.denoise, scene.classes.void_id)
 
-    metrics = score(semantic, denoised, segments, gt_sem, gt_inst, scene, cfg.min_class_fraction, cfg.panoptic_classes)
+    metrics = score(pred, *gt, scene.classes, **scoring)
     if cfg.points and scene.points is not None:
         metrics["points"] = score_points(cfg, module, scene, prompts, clusters, out_dir)
-    metrics["baseline_2d"] = teacher_baseline(cfg, scene, frames, caches["vl"], caches["instance"], prompts)
+    baseline = teacher_prediction(scene, frames, caches["vl"], caches["instance"], prompts, cfg.denoise)
+    metrics["baseline_2d"] = score(baseline, *gt, scene.classes, **scoring)
     metrics["settings"] = {
         "run_dir": str(run),
         "checkpoint": str(caches["checkpoint"]),
-        "step": caches["step"],
+        "step": step,
         "scene": scene.name,
         "views": cfg.views,
         "num_views": len(frames),
@@ -296,25 +209,24 @@ def evaluate(cfg: DictConfig) -> dict:
     log.info("metrics of %s (%d %s views) in %s", scene.name, len(frames), cfg.views, out_dir / "metrics.md")
     print(table)
     if cfg.panels:
-        write_pictures(out_dir, scene, frames, views, semantic, denoised, segments, clusters, leaf)
+        write_panels(out_dir, scene, frames, views, pred, clusters, leaf)
     return metrics
 
 
-def score_points(cfg, module, scene: Scene, prompts, clusters, out_dir: Path) -> dict:
+def score_points(cfg, module, scene: Scene, prompts: Prompts | None, clusters, out_dir: Path) -> dict:
     """Query the field at the scene's labelled points, score them, and write the panoptic point
     clouds (coloured by class and by instance) as PLY."""
     pts = scene.points
     out = {k: v.numpy() for k, v in module.query_points(torch.from_numpy(pts.xyz).float(), cfg.chunk).items()}
-    segments = semantic = denoised = None
+    segments = similarity = None
     if clusters is not None and "instance" in out:
         segments = clusters.segments(clusters.assign(out["instance"]), min(cfg.instances.level, clusters.levels - 1))
     if prompts is not None and "semantic" in out:
         similarity = prompts.classify(out["semantic"])[1]
-        semantic = prompts.class_ids[similarity.argmax(-1)]
-        denoised = denoise(cfg, prompts, similarity, segments) if segments is not None else None
     classes = scene.classes
-    label = denoised if denoised is not None else semantic
-    pred_sem = np.where(label < 0, classes.void_id, label) if label is not None else np.zeros(len(pts.xyz), np.int64)
+    pred = predict_labels(prompts, similarity, segments, cfg.denoise, classes.void_id)
+    label = pred.denoised if pred.denoised is not None else pred.semantic
+    pred_sem = label if label is not None else np.full(len(pts.xyz), classes.void_id, np.int64)
     pred_inst = fuse(pred_sem, segments, classes.thing_mask) if segments is not None else np.zeros_like(pred_sem)
     by_class = class_colors(len(classes), classes.void_id)[pred_sem]
     by_instance = instance_colors(segments if segments is not None else pred_inst)
@@ -333,38 +245,10 @@ def score_points(cfg, module, scene: Scene, prompts, clusters, out_dir: Path) ->
             },
         )
     return score(
-        semantic, denoised, segments, pts.semantic, pts.instance, scene, cfg.min_class_fraction, cfg.panoptic_classes
+        pred,
+        pts.semantic,
+        pts.instance,
+        classes,
+        min_class_fraction=cfg.min_class_fraction,
+        panoptic_classes=cfg.panoptic_classes,
     )
-
-
-def write_pictures(out_dir, scene: Scene, frames, views, semantic, denoised, segments, clusters, leaf) -> None:
-    """A panel per view, and the hierarchy figure of the first view."""
-    classes = scene.classes
-    n, void = len(classes), classes.void_id
-    for i, frame in enumerate(tqdm(frames, desc="panels", unit="view")):
-        v = views[i]
-        pictures = [(scene.rgb[frame], "ground truth"), (np.clip(v["rgb"], 0, 1), "rendered")]
-        pictures.append((class_picture(scene.semantic[frame], n, void), "GT classes"))
-        if semantic is not None:
-            pictures.append((class_picture(np.where(semantic[i] < 0, void, semantic[i]), n, void), "classes"))
-        if denoised is not None:
-            pictures.append((class_picture(np.where(denoised[i] < 0, void, denoised[i]), n, void), "denoised"))
-        if segments is not None:
-            pictures.append((instance_colors(segments[i]), "instances"))
-            sem = denoised[i] if denoised is not None else np.full(segments[i].shape, void)
-            sem = np.where(sem < 0, void, sem)
-            pan = fuse(sem, segments[i], classes.thing_mask)
-            pictures.append((panoptic_overlay(scene.rgb[frame], sem, pan, class_colors(n, void)), "panoptic"))
-        if "semantic_pca" in v:
-            pictures.append((v["semantic_pca"], "PCA of F_S"))
-        if "instance" in v:
-            pictures.append((pca_rgb(v["instance"], pca_basis(v["instance"], 20000, 0)), "PCA of F_I"))
-        view_panel(
-            out_dir / "panels" / f"{scene.frame_ids[frame]}.png",
-            f"{scene.name} view {scene.frame_ids[frame]}",
-            pictures,
-        )
-    if clusters is not None:
-        hierarchy_figure(
-            out_dir / "hierarchy.png", clusters, scene.rgb[frames[0]], leaf[0], f"{scene.name}: instance hierarchy"
-        )

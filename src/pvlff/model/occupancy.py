@@ -15,7 +15,7 @@ from collections.abc import Callable
 import torch
 from torch import nn
 
-from pvlff.rendering import render_weights, sample_pdf, stratified_bins
+from pvlff.model.rendering import render_weights, sample_pdf, stratified_bins
 
 
 class OccupancyGrid(nn.Module):

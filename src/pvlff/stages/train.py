@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import json
 import logging
-import math
 import os
 from pathlib import Path
 
@@ -20,79 +19,13 @@ from omegaconf import DictConfig, OmegaConf
 
 from data_modules.ray_batches import RayBatchSampler, RayDataModule, RaySettings
 from data_modules.scene import Scene
-from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, scene_fingerprint
-from pvlff.bounds import SceneCube
+from data_modules.teacher_cache import scene_fingerprint
 from pvlff.config import compose_stage, instantiate_group
-from pvlff.encoding import HybridHashEncoding
-from pvlff.field import PanopticField
-from pvlff.module import PanopticFieldModule
-from pvlff.precompute import teacher_entry
+from pvlff.model.build import build_module, open_teachers
+from pvlff.model.losses import psnr
+from pvlff.model.module import PanopticFieldModule
 
 log = logging.getLogger(__name__)
-
-
-def open_teacher(cfg: DictConfig, role: str, scene: Scene, fingerprint: str):
-    """The cache entry of the configured teacher, or a clear error if it was never computed."""
-    teacher_cfg = cfg.teacher.get(role)
-    if teacher_cfg is None:
-        return None
-    path, _ = teacher_entry(Path(cfg.cache_root), scene, teacher_cfg, fingerprint)
-    if not path.is_dir():
-        others = sorted(p.name for p in path.parent.glob(f"{teacher_cfg.name}-*")) if path.parent.is_dir() else []
-        raise CacheError(
-            f"{path}: no {role} cache for teacher {teacher_cfg.name!r} with these settings on {scene.name!r} "
-            f"(found: {others or 'none'}); run pvlff-precompute with the same data and teacher settings"
-        )
-    return (FeatureCache if role == "vl" else MaskCache)(path)
-
-
-def build_field(cfg: DictConfig, cube: SceneCube, semantic_dim: int) -> PanopticField:
-    m = cfg.model
-
-    def hhe(c: DictConfig) -> HybridHashEncoding:
-        finest = c.grid.finest_resolution or math.ceil(2 * cube.half / c.finest_cell_m)
-        return HybridHashEncoding(instantiate(c.grid, finest_resolution=finest), instantiate(c.frequency))
-
-    return PanopticField(
-        hhe_1=hhe(m.hhe_1),
-        hhe_2=hhe(m.hhe_2) if m.feature_hhe else None,
-        geo_feat_dim=m.geo_feat_dim,
-        density_mlp=m.density_mlp,
-        color_mlp=m.color_mlp,
-        semantic_dim=semantic_dim,
-        semantic_mlp=m.semantic_mlp,
-        instance_dim=m.instance_dim if m.instance_feature else 0,
-        instance_mlp=m.instance_mlp,
-        feature_decoupling=m.feature_decoupling,
-    )
-
-
-def build_module(
-    cfg: DictConfig, scene: Scene, fingerprint: str, features: FeatureCache | None, masks: MaskCache | None
-) -> tuple[PanopticFieldModule, RayBatchSampler]:
-    """The LightningModule of `cfg` for a scene and its opened teacher caches, with its ray sampler."""
-    train_frames = scene.split["train"]
-    cube = SceneCube.of_scene(scene, train_frames, cfg.model.cube_scale, cfg.model.bounds_pixel_stride)
-    field = build_field(cfg, cube, features.shape[2] if features is not None else 0)
-    sampler = RayBatchSampler(scene, features, masks, RaySettings(**cfg.data.rays), train_frames, fingerprint)
-    module = PanopticFieldModule(
-        field=field,
-        occupancy=instantiate(cfg.model.occupancy),
-        cube=cube,
-        intrinsics=torch.from_numpy(scene.intrinsics),
-        poses=torch.from_numpy(scene.poses),
-        scene_fingerprint=fingerprint,
-        num_masks=sampler.num_masks,
-        sampling=OmegaConf.to_container(cfg.model.sampling),
-        semantic_rendering=cfg.model.semantic_rendering,
-        background=cfg.model.background,
-        losses=OmegaConf.to_container(cfg.model.losses, resolve=True),
-        slow_center=OmegaConf.to_container(cfg.model.slow_center),
-        optimizer=instantiate(cfg.model.optimizer),
-        scheduler=instantiate(cfg.model.scheduler),
-        feature_lr=cfg.model.feature_lr,
-    )
-    return module, sampler
 
 
 def held_out_scores(module: PanopticFieldModule, scene: Scene, chunk: int) -> dict:
@@ -101,8 +34,7 @@ def held_out_scores(module: PanopticFieldModule, scene: Scene, chunk: int) -> di
     psnrs, depth_err = [], []
     for frame in scene.split["test"]:
         out = module.render_image(int(frame), scene.image_size, chunk, features=False)
-        gt = torch.from_numpy(scene.rgb[frame] / 255.0).float()
-        psnrs.append(float(-10 * torch.log10(((out["rgb"] - gt) ** 2).mean())))
+        psnrs.append(float(psnr(out["rgb"], torch.from_numpy(scene.rgb[frame] / 255.0).float())))
         valid = scene.depth[frame] > 0
         depth_err.append(float(np.abs(out["depth"].numpy()[valid] - scene.depth[frame][valid]).mean()))
     return {"psnr": float(np.mean(psnrs)), "depth_l1": float(np.mean(depth_err)), "views": len(psnrs)}
@@ -133,7 +65,7 @@ def run_settings(cfg: DictConfig) -> dict:
 def evaluate_run(run: Path, overrides: list[str]) -> dict:
     """pvlff-eval of a finished run, written into <run>/eval/ (the run's config is saved first
     where Hydra did not, as when train() is called from Python)."""
-    from pvlff.evaluate import evaluate
+    from pvlff.stages.evaluate import evaluate
 
     saved = run / ".hydra" / "config.yaml"
     if not saved.is_file():
@@ -154,9 +86,9 @@ def train(cfg: DictConfig) -> dict:
     L.seed_everything(cfg.seed, workers=True)
     scene: Scene = instantiate(cfg.data.reader)
     fingerprint = scene_fingerprint(scene)
-    features = open_teacher(cfg, "vl", scene, fingerprint)
-    masks = open_teacher(cfg, "instance", scene, fingerprint) if cfg.model.instance_feature else None
-    module, sampler = build_module(cfg, scene, fingerprint, features, masks)
+    features, masks = open_teachers(cfg, scene, fingerprint)
+    module = build_module(cfg, scene, fingerprint, features, masks)
+    sampler = RayBatchSampler(scene, features, masks, RaySettings(**cfg.data.rays), scene.split["train"], fingerprint)
     trainer = instantiate(
         cfg.trainer,
         logger=instantiate_group(cfg.get("logger")) or False,

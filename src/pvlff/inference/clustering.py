@@ -100,7 +100,7 @@ def fit_clusters(features: np.ndarray, min_cluster_size: int, min_samples: int, 
         prediction_data=True,  # for the exemplars
         allow_single_cluster=True,
     ).fit(features.astype(np.float64))
-    raw = clusterer.condensed_tree_._raw_tree  # rows (parent, child, lambda_val, child_size)
+    raw = clusterer.condensed_tree_.to_numpy()  # rows (parent, child, lambda_val, child_size)
     n = len(features)
     clusters = raw[raw["child_size"] > 1]
     old_ids = np.concatenate([[n], clusters["child"]])  # the root is node n in HDBSCAN's numbering

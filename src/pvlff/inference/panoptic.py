@@ -3,7 +3,11 @@ instances, and the fusion of classes and instances."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
+
+from pvlff.inference.prompts import Prompts
 
 
 def denoise_majority(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
@@ -33,3 +37,37 @@ def fuse(semantic: np.ndarray, instance: np.ndarray, thing_mask: np.ndarray) -> 
     known = semantic >= 0
     is_thing[known] = thing_mask[semantic[known]]
     return np.where(is_thing, instance, 0)
+
+
+@dataclass(frozen=True)
+class PanopticPrediction:
+    """What a prediction says of every pixel or point (any one shape [...]); None where not
+    predicted. Class ids are the scene's, a prompt of no scene class reads as void."""
+
+    semantic: np.ndarray | None  # raw: the class of the most similar prompt
+    denoised: np.ndarray | None  # after denoising inside the instances
+    segments: np.ndarray | None  # instance ids (0: none)
+
+
+def predict_labels(
+    prompts: Prompts | None,
+    similarity: np.ndarray | None,
+    segments: np.ndarray | None,
+    denoise: str,
+    void_id: int,
+) -> PanopticPrediction:
+    """Similarity to the prompts [..., P] -> raw classes -> classes denoised inside `segments` [...]
+    (`denoise`: majority, the vote of raw classes; similarity, the highest mean prompt similarity)."""
+    if denoise not in ("majority", "similarity"):
+        raise ValueError(f"denoise must be majority or similarity, got {denoise!r}")
+    if prompts is None or similarity is None:
+        return PanopticPrediction(None, None, segments)
+    class_ids = np.where(prompts.class_ids < 0, void_id, prompts.class_ids)  # [P]
+    semantic = class_ids[similarity.argmax(-1)]
+    denoised = None
+    if segments is not None:
+        if denoise == "majority":
+            denoised = denoise_majority(semantic, segments)
+        else:
+            denoised = class_ids[denoise_similarity(similarity, segments)]
+    return PanopticPrediction(semantic, denoised, segments)

@@ -1,0 +1,46 @@
+"""Every metric of one panoptic prediction against the ground truth (pvlff.inference.metrics has
+the rules of each)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from data_modules.classes import ClassSet
+from pvlff.inference.metrics import instance_coverage, scene_panoptic_quality, semantic_scores
+from pvlff.inference.panoptic import PanopticPrediction, fuse
+
+KEYS = ("pq_scene", "pq_scene_filtered", "sq", "rq", "miou", "macc", "miou_denoised", "macc_denoised", "mcov", "mwcov")
+
+
+def score(
+    pred: PanopticPrediction,
+    gt_semantic: np.ndarray,
+    gt_instance: np.ndarray,
+    classes: ClassSet,
+    *,
+    min_class_fraction: float,
+    panoptic_classes: str,
+) -> dict:
+    """The metric keys (0-100) of a prediction of the same shape as the GT [...]: PQ^scene of the
+    raw or denoised classes (`panoptic_classes`) fused with the instances, without and with the
+    `min_class_fraction` filter; mIoU and mAcc raw and denoised; mCov and mWCov. None where the
+    prediction lacks what a key needs."""
+    if panoptic_classes not in ("raw", "denoised"):
+        raise ValueError(f"panoptic_classes must be raw or denoised, got {panoptic_classes!r}")
+    n, void = len(classes), classes.void_id
+    out = dict.fromkeys(KEYS)
+    if pred.semantic is not None:
+        raw = semantic_scores(pred.semantic, gt_semantic, n, void)
+        out["miou"], out["macc"] = raw["miou"], raw["macc"]
+    if pred.denoised is not None:
+        den = semantic_scores(pred.denoised, gt_semantic, n, void)
+        out["miou_denoised"], out["macc_denoised"] = den["miou"], den["macc"]
+        chosen = pred.semantic if panoptic_classes == "raw" else pred.denoised
+        args = (chosen, fuse(chosen, pred.segments, classes.thing_mask), gt_semantic, gt_instance, classes.thing_ids)
+        pq = scene_panoptic_quality(*args, void)
+        out.update(pq_scene=pq["pq"], sq=pq["sq"], rq=pq["rq"])
+        out["pq_scene_filtered"] = scene_panoptic_quality(*args, void, min_class_fraction=min_class_fraction)["pq"]
+    if pred.segments is not None:
+        cov = instance_coverage(pred.segments, gt_semantic, gt_instance, classes.thing_ids)
+        out["mcov"], out["mwcov"] = cov["mcov"], cov["mwcov"]
+    return out

@@ -1,0 +1,52 @@
+"""The 2D teachers alone on the evaluated views: the baseline a 3D field must beat."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from data_modules.scene import Scene
+from data_modules.teacher_cache import FeatureCache, MaskCache
+from pvlff.inference.panoptic import PanopticPrediction, predict_labels
+from pvlff.inference.prompts import Prompts
+
+
+def teacher_segments(masks: MaskCache, frames: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
+    """Instance ids [V, H, W]: each pixel in the smallest teacher mask that holds it (0: none);
+    ids are per frame only, as a 2D teacher knows nothing of other views."""
+    segments = np.zeros((len(frames), *image_size), np.int64)
+    next_id = 1
+    for i, f in enumerate(frames):
+        m = masks.frame(int(f))
+        order = np.argsort(-m.reshape(len(m), -1).sum(1))  # large first, so the smallest mask wins
+        for k in order:
+            segments[i][m[k]] = next_id + k
+        next_id += len(m)
+    return segments
+
+
+def teacher_similarity(features: FeatureCache, frames: np.ndarray, image_size: tuple[int, int], prompts: Prompts):
+    """Prompt similarities [V, H, W, P] of the teacher's features, each pixel reading its nearest
+    teacher cell."""
+    h, w = image_size
+    similarity = []
+    for f in frames:
+        feats = features.frame(int(f))
+        rows = np.minimum(((np.arange(h) + 0.5) * feats.shape[0] / h).astype(int), feats.shape[0] - 1)
+        cols = np.minimum(((np.arange(w) + 0.5) * feats.shape[1] / w).astype(int), feats.shape[1] - 1)
+        similarity.append(prompts.classify(np.asarray(feats[rows][:, cols], np.float32))[1])
+    return np.stack(similarity)
+
+
+def teacher_prediction(
+    scene: Scene,
+    frames: np.ndarray,
+    features: FeatureCache | None,
+    masks: MaskCache | None,
+    prompts: Prompts | None,
+    denoise: str,
+) -> PanopticPrediction:
+    """The teachers' semantics and masks on `frames`, denoised as the field's are."""
+    segments = teacher_segments(masks, frames, scene.image_size) if masks is not None else None
+    usable = features is not None and prompts is not None
+    similarity = teacher_similarity(features, frames, scene.image_size, prompts) if usable else None
+    return predict_labels(prompts, similarity, segments, denoise, scene.classes.void_id)

@@ -1,0 +1,44 @@
+"""The one place where a training config meets a scene: the LightningModule of `cfg.model` for a
+scene and its opened teacher caches (stages call this; a checkpoint rebuilds it by itself)."""
+
+from __future__ import annotations
+
+import torch
+from omegaconf import DictConfig, OmegaConf
+
+from data_modules.scene import Scene
+from data_modules.teacher_cache import FeatureCache, MaskCache, open_teacher
+from pvlff.model.bounds import SceneCube
+from pvlff.model.module import PanopticFieldModule
+
+
+def build_module(
+    cfg: DictConfig, scene: Scene, fingerprint: str, features: FeatureCache | None, masks: MaskCache | None
+) -> PanopticFieldModule:
+    """The module of `cfg` (a train config) for the training views of `scene`."""
+    m = cfg.model
+    cube = SceneCube.of_scene(scene, scene.split["train"], m.cube_scale, m.bounds_pixel_stride)
+    return PanopticFieldModule(
+        model=OmegaConf.to_container(m, resolve=True),
+        cube_centre=[float(c) for c in cube.centre],
+        cube_half=cube.half,
+        semantic_dim=features.shape[2] if features is not None else 0,
+        num_masks=int(sum(masks.meta["masks_per_frame"])) if masks is not None else 0,
+        num_frames=scene.num_frames,
+        scene_fingerprint=fingerprint,
+        intrinsics=torch.from_numpy(scene.intrinsics),
+        poses=torch.from_numpy(scene.poses),
+    )
+
+
+def open_teachers(cfg: DictConfig, scene: Scene, fingerprint: str) -> tuple[FeatureCache | None, MaskCache | None]:
+    """The cache entries a train config reads: the semantic teacher's features and, where the
+    field has an instance head, the mask teacher's masks (None where there is no such teacher)."""
+    features = open_teacher(cfg.cache_root, cfg.teacher.get("vl"), "vl", scene, fingerprint)
+    wants_masks = cfg.model.instance_feature
+    masks = (
+        open_teacher(cfg.cache_root, cfg.teacher.get("instance"), "instance", scene, fingerprint)
+        if wants_masks
+        else None
+    )
+    return features, masks
