@@ -2,24 +2,16 @@
 # The built-in scene on a 2-core CPU: fewer rays and samples, smaller tables, a finest cell
 # matched to 160x120 pixels (about 4 cm at 3 m), instant-ngp's small MLPs and learning rate, a
 # schedule fitted to the shorter run (benchmarks/RESULTS.md, "The field within 10 minutes").
+defaults:
+  - override /model/hhe@model.hhe_1: builtin_cpu
+  - override /model/hhe@model.hhe_2: builtin_cpu  # instance features need no texture detail either
+
 data:
   rays:
     images_per_step: 4
     groups_per_image: 16
     group_size: 16
 model:
-  hhe_1:
-    grid:
-      levels: 8  # 8 x 4 features: the same 32-d output as 16 x 2, 23% faster a step
-      features_per_level: 4
-      log2_table_size: 16
-    finest_cell_m: 0.04
-  hhe_2:  # instance features need no texture detail
-    grid:
-      levels: 8
-      features_per_level: 4
-      log2_table_size: 16
-    finest_cell_m: 0.04
   # instant-ngp's sizes and rate: 64 wide costs 23% less a step than 128 (and 0.1 dB at 2800 steps);
   # one density layer and lr 1e-2 then gain 0.9 dB held out at 1400 steps
   density_mlp: {width: 64, hidden_layers: 1}

@@ -1,35 +1,12 @@
 # The panoptic feature field and its training (published settings unless noted).
+defaults:
+  - hhe@hhe_1: published  # the reconstruction branch
+  - hhe@hhe_2: published  # the feature branch (published: the same as HHE_1)
+  - _self_
+
 # torch: pvlff's own hash grid everywhere; tcnn: tiny-cuda-nn's (the same function) for CUDA inputs,
 # pvlff's for CPU inputs, on one table: checkpoints move between the two.
 hash_backend: torch
-hhe_1:  # the reconstruction branch
-  grid:
-    _target_: pvlff.model.encoding.HashGridEncoding
-    levels: 16
-    features_per_level: 2
-    log2_table_size: 19
-    base_resolution: 16
-    finest_resolution: null  # null: the scene cube's side / finest_cell_m (not the published 524,288)
-    init_scale: 1.0e-4
-    backend: ${model.hash_backend}
-  frequency:
-    _target_: pvlff.model.encoding.FrequencyEncoding
-    frequencies: 2
-  finest_cell_m: 0.02
-hhe_2:  # the feature branch (published: the same as HHE_1)
-  grid:
-    _target_: pvlff.model.encoding.HashGridEncoding
-    levels: 16
-    features_per_level: 2
-    log2_table_size: 19
-    base_resolution: 16
-    finest_resolution: null  # null: the scene cube's side / finest_cell_m (not the published 524,288)
-    init_scale: 1.0e-4
-    backend: ${model.hash_backend}
-  frequency:
-    _target_: pvlff.model.encoding.FrequencyEncoding
-    frequencies: 2
-  finest_cell_m: 0.02
 cube_scale: 1.25  # the scene cube's half side / the largest half extent of cameras and depth
 bounds_pixel_stride: 4
 # Table III switches (slow_center.enabled is the fourth; teacher/vl=none the fifth)

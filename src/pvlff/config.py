@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib.util
 import os
 from pathlib import Path
 
@@ -14,13 +15,19 @@ from omegaconf import DictConfig, OmegaConf
 
 
 def config_dir() -> Path:
-    """The `conf/` folder of the checkout this package is installed from (editable install),
-    or PVLFF_CONFIG_DIR."""
-    path = Path(os.environ.get("PVLFF_CONFIG_DIR", Path(__file__).resolve().parents[2] / "conf"))
+    """PVLFF_CONFIG_DIR if set; else the configs shipped as `pvlff.conf` (inside an installed
+    wheel, or the checkout's conf/ through an editable install); else the checkout's conf/ (the
+    source tree on PYTHONPATH)."""
+    if "PVLFF_CONFIG_DIR" in os.environ:
+        path = Path(os.environ["PVLFF_CONFIG_DIR"])
+    else:
+        spec = importlib.util.find_spec("pvlff.conf")
+        shipped = list(spec.submodule_search_locations) if spec and spec.submodule_search_locations else []
+        path = Path(shipped[0]) if shipped else Path(__file__).resolve().parents[2] / "conf"
     if not (path / "generate.yaml").is_file():
         raise FileNotFoundError(
-            f"pvlff configs not found in {path}: install pvlff editable from its checkout "
-            "(pip install -e .) or set PVLFF_CONFIG_DIR to the checkout's conf/ folder"
+            f"pvlff configs not found in {path}: reinstall pvlff (its wheel ships them) or set "
+            "PVLFF_CONFIG_DIR to a folder holding pvlff's conf/"
         )
     return path
 
