@@ -18,7 +18,7 @@ prompts:
   file: null
   words: []  # for source=list, e.g. prompts.words='[sofa,couch,"a place to sleep"]'
 instances:
-  sample: 20000  # rendered F_I pixels clustered (the paper: 200,000 at 1/4 resolution, 16 s per 100k here)
+  sample: 20000  # rendered F_I pixels clustered (the paper: 200,000 at 1/4 resolution); HDBSCAN time grows faster than linearly (benchmarks/RESULTS.md)
   min_cluster_size: 100  # as published
   min_samples: 10  # below min_cluster_size: faster, and more points kept out of noise
   level: 0  # 0: the finest instances (the leaves, as evaluated); higher: coarser, up the cluster tree

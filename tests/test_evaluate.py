@@ -81,9 +81,25 @@ def test_evaluation_is_deterministic_and_reuses_the_saved_clusters(run, evaluate
     assert saved.is_file()
     checkpoint = run / "checkpoints" / "last.ckpt"  # a checkpoint file names its run
     again = evaluate(eval_config(checkpoint, tmp_path / "reused", ["panels=false", "points=false"]))
+    for key in KEYS:
+        assert again[key] == metrics[key]
+    # reused, not refitted: clusters saved in their place (one centre, the same settings) are what
+    # the next evaluation segments with, until refit=true fits them again
+    with np.load(saved) as data:
+        planted_arrays = {k: data[k] for k in data.files}
+    planted_arrays["centres"], planted_arrays["leaf_node"] = (
+        planted_arrays["centres"][:1],
+        planted_arrays["leaf_node"][:1],
+    )
+    np.savez(saved, **planted_arrays)
+    planted = evaluate(eval_config(run, tmp_path / "planted", ["panels=false", "points=false"]))
+    assert planted["settings"]["instance_clusters"] == planted["settings"]["instance_segments"] == 1
+    assert metrics["settings"]["instance_clusters"] > 1
     refit = evaluate(eval_config(run, tmp_path / "refit", ["panels=false", "points=false", "instances.refit=true"]))
     for key in KEYS:
-        assert again[key] == refit[key] == metrics[key]
+        assert refit[key] == metrics[key]
+    with np.load(saved) as data:
+        assert len(data["centres"]) == metrics["settings"]["instance_clusters"]
 
 
 def test_a_coarser_level_gives_fewer_instances(run, evaluated, tmp_path):

@@ -16,6 +16,7 @@ import torch
 from conftest import TINY, training_config
 from data_modules.teacher_cache import scene_fingerprint
 from pvlff.model.build import build_module, open_teachers
+from pvlff.model.module import PanopticFieldModule
 from pvlff.stages.train import train
 
 ROWS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ablation").glob("*.yaml"))
@@ -105,6 +106,20 @@ def test_the_last_step_is_checkpointed_when_it_is_not_a_multiple_of_the_interval
     assert [r["step"] for r in rows if r.get("val/psnr")] == ["7"]
 
 
+# What each Table III row builds, written out here (not read from its config): feature HHE,
+# instance head, semantic channels (MiniLM 384, the DINO stand-in 64, none), F_S decoded from
+# HHE_2's trunk rather than F_G, slow-center's EMA branch.
+ROW_FIELDS = {
+    "1_semantic_on_reconstruction": (False, False, 384, False, False),
+    "2_instance_feature": (False, True, 384, False, True),
+    "3_feature_hhe": (True, True, 384, True, True),
+    "4_no_semantic_teacher": (True, True, 0, False, True),
+    "5_dino_teacher": (True, True, 64, True, True),
+    "6_no_slow_center": (True, True, 384, False, False),
+    "7_full": (True, True, 384, False, True),
+}
+
+
 @pytest.mark.parametrize("row", ROWS)
 def test_every_table_iii_row_trains(small_scene_dir, cache_root, tmp_path, row):
     scores = train(training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=8", f"ablation={row}"]))
@@ -112,6 +127,17 @@ def test_every_table_iii_row_trains(small_scene_dir, cache_root, tmp_path, row):
     logged = _logged(tmp_path)
     assert ("train/loss_semantic" in logged) == (row not in ("4_no_semantic_teacher",))
     assert ("train/loss_contrastive" in logged) == (row != "1_semantic_on_reconstruction")
+    module = PanopticFieldModule.load_from_checkpoint(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu")
+    field = module.field
+    feature_hhe, instance, semantic_dim, semantic_on_hhe_2, slow_center = ROW_FIELDS[row]
+    assert (field.hhe_2 is not None) == feature_hhe
+    assert (field.instance is not None) == instance
+    assert field.semantic_dim == semantic_dim and (field.semantic is not None) == (semantic_dim > 0)
+    if semantic_dim:
+        assert field.semantic[0].in_features == (field.hhe_2.out_dim if semantic_on_hhe_2 else field.geo_feat_dim)
+    if instance:  # F_I always reads the feature trunk: HHE_2 where it exists, else F_G
+        assert field.instance[0].in_features == (field.hhe_2.out_dim if feature_hhe else field.geo_feat_dim)
+    assert any(k.startswith("ema.") for k in module.state_dict()) == slow_center == module.use_slow_center
 
 
 def run_console_script(small_scene_dir, cache_root, outputs: Path, extra: list[str]):

@@ -12,13 +12,13 @@ data:
     groups_per_image: 16
     group_size: 16
 model:
-  # instant-ngp's sizes and rate: 64 wide costs 23% less a step than 128 (and 0.1 dB at 2800 steps);
-  # one density layer and lr 1e-2 then gain 0.9 dB held out at 1400 steps
+  # instant-ngp's sizes and rate: cheaper steps, and the reconstruction converges within the
+  # CPU budget (screening runs in benchmarks/RESULTS.md)
   density_mlp: {width: 64, hidden_layers: 1}
   color_mlp: {width: 64, hidden_layers: 2}
   optimizer:
     lr: 1.0e-2
-  feature_lr: 5.0e-3  # the feature heads keep the published rate: mIoU 89.5 against 86.0 at 1e-2
+  feature_lr: 5.0e-3  # the feature heads keep the published rate, which scored higher mIoU than 1e-2
   sampling:
     warmup_steps: 100
     dense_samples: 32

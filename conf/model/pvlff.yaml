@@ -40,7 +40,7 @@ occupancy:
   resolution: 64
   decay: 0.95
   points_per_cell: 1
-  refresh_fraction: 0.25  # cells re-measured per refresh (all decay); a full refresh costs ~0.5 s here
+  refresh_fraction: 0.25  # cells re-measured per refresh (all decay): a full refresh is a large share of a CPU step
 losses:
   weights: {rgb: 1.0, depth: 0.1, semantic: 0.5, contrastive: 0.1}
   min_depth: 0.01
@@ -58,7 +58,7 @@ optimizer:
   betas: [0.9, 0.99]
   eps: 1.0e-15
   weight_decay: 1.0e-6  # MLPs only: the hash tables get none
-  fused: true  # one kernel for all parameters: 19 ms -> 2 ms per step on 2 cores
+  fused: true  # one kernel for all parameters instead of one per tensor (benchmarks/RESULTS.md)
 feature_lr: null  # the feature heads' (HHE_2, F_S, F_I) learning rate; null: optimizer.lr, as published
 scheduler:
   _target_: torch.optim.lr_scheduler.StepLR

@@ -117,7 +117,7 @@ class PanopticField(nn.Module):
             if instance_dim > 0
             else None
         )
-        self.semantic_dim, self.instance_dim = semantic_dim, instance_dim
+        self.semantic_dim, self.instance_dim, self.geo_feat_dim = semantic_dim, instance_dim, geo_feat_dim
 
     def geometry(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Density [N] and geometric feature F_G [N, G] at normalised points x [N, 3]."""
