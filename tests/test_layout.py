@@ -77,3 +77,23 @@ def test_only_the_console_scripts_import_the_stages():
     below = {m: sorted(t for t in ts if t.startswith("pvlff.stages")) for m, ts in graph.items()}
     wrong = {m: t for m, t in below.items() if t and not m.startswith(("pvlff.stages", "pvlff.cli"))}
     assert not wrong
+
+
+def test_the_readme_map_names_every_module_and_only_existing_paths():
+    readme = (ROOT / "README.md").read_text()
+    block = readme.split("## Layout", 1)[1].split("```")[1]
+    words = {part.strip(",();:") for line in block.splitlines() for w in line.split() for part in w.split("/")}
+    modules = [p for src in SOURCES for p in src.rglob("*.py") if p.name != "__init__.py"]
+    assert len(modules) > 40
+    missing = [str(p.relative_to(ROOT)) for p in modules if p.name not in words and p.stem not in words]
+    assert not missing, f"README's layout map lacks {missing}"
+    stack: list[tuple[int, str]] = []  # (indent, folder) of the folders the map is inside
+    for line in block.splitlines():
+        if not line.strip() or line.startswith(" " * 24):
+            continue
+        indent, name = len(line) - len(line.lstrip()), line.split()[0]
+        stack = [(i, f) for i, f in stack if i < indent]
+        path = "/".join([f.rstrip("/") for _, f in stack] + [name.rstrip("/")])
+        assert (ROOT / path).exists(), f"README's layout map names {path}, which does not exist"
+        if name.endswith("/"):
+            stack.append((indent, name))

@@ -209,3 +209,24 @@ def test_feature_heads_learn_at_their_own_rate_and_tables_without_weight_decay(
         assert group["lr"] == (1e-3 if feature else cfg.model.optimizer.lr), name
         assert group["weight_decay"] == (0.0 if name.endswith("table") else cfg.model.optimizer.weight_decay), name
     assert len(group_of) == len(list(module.field.parameters()))
+
+
+@pytest.mark.parametrize(("override", "group"), [("+model.sampling.probs=64", "model.sampling"),
+                                                 ("~model.losses.temperature", "model.losses")])  # fmt: skip
+def test_typed_settings_name_a_key_that_does_not_fit(
+    small_scene_dir, cache_root, tmp_path, small_scene, override, group
+):
+    cfg = training_config(small_scene_dir, cache_root, tmp_path, [override])
+    fp = scene_fingerprint(small_scene)
+    with pytest.raises(ValueError, match=rf"{group}: unknown keys \[('probs')?\], missing keys \[('temperature')?\]"):
+        build_module(cfg, small_scene, fp, *open_teachers(cfg, small_scene, fp))
+
+
+def test_a_checkpoint_alone_rebuilds_the_module(small_scene_dir, cache_root, tmp_path):
+    train(training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=3"]))
+    saved = torch.load(tmp_path / "checkpoints" / "last.ckpt", weights_only=False)
+    assert set(saved["hyper_parameters"]) >= {"model", "cube_centre", "cube_half", "semantic_dim", "num_frames"}
+    module = PanopticFieldModule.load_from_checkpoint(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu")
+    for name, value in module.state_dict().items():
+        torch.testing.assert_close(value, saved["state_dict"][name], rtol=0, atol=0)
+    assert int(module.steps_trained) == 3 and module.poses.abs().sum() > 0  # cameras come from the state dict
