@@ -42,19 +42,17 @@ def test_a_stuff_class_in_two_pieces_is_one_segment():
     assert out["per_class"][WALL] == {"pq": 100.0, "sq": 100.0, "rq": 100.0, "tp": 1, "fp": 0, "fn": 0}
 
 
-def test_void_pixels_leave_the_union_and_discount_false_positives():
+def test_gt_void_pixels_are_removed_before_anything_else():
     void = 0
     # a chair (4 px) predicted with 4 more pixels on void: IoU 1, not 0.5
     gs = [CHAIR] * 4 + [void] * 4
     out = pq([CHAIR] * 8, [1] * 8, gs, [1] * 4 + [0] * 4)
     assert out["per_class"][CHAIR]["sq"] == 100.0
-    # a sofa predicted mostly on void is no false positive; one half on void is
+    # GT void goes before anything else: a sofa mostly on void is its one pixel on the wall, a
+    # false positive (PVLFF's own evaluator, which keeps the void pixels, exempted it)
     gs = [WALL, WALL, void, void, void, WALL, void]
-    ps = [WALL, SOFA, SOFA, SOFA, SOFA, SOFA, SOFA]
-    mostly = pq(ps[:5] + [WALL, void], [0, 3, 3, 3, 3, 0, 0], gs, [0] * 7)
-    assert SOFA not in mostly["per_class"]
-    half = pq(ps, [0, 3, 3, 5, 5, 5, 5], gs, [0] * 7)
-    assert half["per_class"][SOFA]["fp"] == 1  # sofa 3 (one wall, one void pixel) is; sofa 5 (3 of 4 on void) not
+    mostly = pq([WALL, SOFA, SOFA, SOFA, SOFA, WALL, void], [0, 3, 3, 3, 3, 0, 0], gs, [0] * 7)
+    assert mostly["per_class"][SOFA]["fp"] == 1
 
 
 def test_a_class_absent_from_gt_counts_with_zero():
@@ -62,7 +60,7 @@ def test_a_class_absent_from_gt_counts_with_zero():
     out = pq([WALL, WALL, WALL, SOFA], [0, 0, 0, 1], gs, [0, 0, 0, 1])
     assert out["per_class"][SOFA] == {"pq": 0.0, "sq": 0.0, "rq": 0.0, "tp": 0, "fp": 1, "fn": 0}
     assert out["pq"] == pytest.approx((100 + 0 + 0) / 3)  # wall, chair (missed), sofa (false)
-    assert out["sq"] == 100.0  # only the wall has a true positive
+    assert out["sq"] == pytest.approx(100 / 3)  # SQ 0 for the classes without a true positive, as the benchmark
 
 
 def test_min_class_fraction_drops_rare_classes():

@@ -1,5 +1,5 @@
-"""Scene-level panoptic and semantic metrics, as the peers (Panoptic Lifting, Contrastive Lift,
-PVLFF) compute them over all test views of a scene at once.
+"""Scene-level panoptic and semantic metrics, as the panoptic benchmarks' code (Panoptic Lifting,
+Contrastive Lift) computes them over all test views of a scene at once.
 
 Every function takes int arrays of one shape: [V, H, W] for views or [N] for points. Scores are
 0-100. Class ids index `classes`-sized tables; `void_class` is the id of unlabelled pixels.
@@ -33,81 +33,104 @@ def scene_panoptic_quality(
     void_class: int = 0,
     min_class_fraction: float = 0.0,
 ) -> dict:
-    """PQ^scene: panoptic quality with segments that span every view of the scene.
+    """PQ^scene by the rules of the panoptic benchmarks' own code (Panoptic Lifting's
+    `util/panoptic_quality.py` as `calculate_panoptic_quality_folders` drives it; Contrastive Lift
+    ships the same), in the order they apply:
 
-    - Pixels whose GT class is `void_class` are no GT segment's; predicted pixels of class
-      `void_class` are no predicted segment's.
-    - Stuff classes are one segment per class (instance ids ignored); a thing segment is every
-      pixel of one (class, instance id), over all views, so an id that changes between views
-      splits the segment.
-    - A predicted and a GT segment of the same class match when IoU > 0.5, where the union leaves
-      out the prediction's pixels on GT void. An unmatched GT segment is a false negative; an
-      unmatched prediction a false positive unless more than half of it lies on GT void.
-    - Per class: PQ = sum IoU / (TP + FP/2 + FN/2), SQ = sum IoU / TP, RQ = TP / (TP + FP/2 + FN/2).
-      `pq`, `sq`, `rq` are means over the classes with any TP, FP or FN (SQ over classes with TP;
-      a class missing from GT whose predictions are all false positives counts with PQ 0).
-    - `min_class_fraction` > 0 (0.005 in Panoptic Lifting) drops the classes that cover less than
-      that fraction of the non-void pixels in the prediction or in the GT.
+    1. Pixels whose GT class is `void_class` are removed from prediction and GT.
+    2. Segments span every view: a thing segment is every pixel of one (class, instance id), so an
+       id that changes between views splits it; stuff instance ids are zeroed (one segment per
+       class). The evaluated classes are every class but void seen on either side; pixels of any
+       other class (a predicted void, a prompt of no evaluated class) take a void colour.
+    3. With `min_class_fraction` > 0 (0.005 in the benchmarks), a class that covers less than that
+       share of the remaining pixels (void colour included) in the prediction or in the GT is
+       dropped too, and its pixels take the void colour.
+    4. A predicted and a GT segment of the same class match when IoU > 0.5, with
+       union = |pred| - |pred on void-colour GT| + |gt| - |void-colour pred on gt| - intersection.
+    5. An unmatched GT segment is a false negative unless more than half of it is predicted as the
+       void colour; an unmatched prediction a false positive unless more than half of it lies on
+       void-colour GT.
+    6. Per class PQ = sum IoU / (TP + FP/2 + FN/2), SQ = sum IoU / TP, RQ = TP / (TP + FP/2 + FN/2)
+       (0 where a denominator is 0); `pq`, `sq`, `rq` are means over every evaluated class, things
+       and stuff together (`pq_things`, `pq_stuff` over each kind; None where a kind has none).
 
-    Returns {"pq", "sq", "rq", "per_class": {class: {"pq", "sq", "rq", "tp", "fp", "fn"}}}.
+    PVLFF's own evaluator differs in rules 1 and 5: it keeps the pixels on GT void (its union
+    leaves out predictions there instead) and never exempts a GT segment predicted as void.
+
+    Returns {"pq", "sq", "rq", "pq_things", "pq_stuff", "per_class": {class: {"pq", "sq", "rq",
+    "tp", "fp", "fn"}}}, scores 0-100.
     """
     ps, pi, gs, gi = _check_shapes(
         pred_semantic=pred_semantic, pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance
     )
-    things = np.asarray(sorted(thing_classes), dtype=np.int64)
+    keep = gs != void_class  # rule 1
+    ps, pi, gs, gi = ps[keep], pi[keep], gs[keep], gi[keep]
+    classes = np.setdiff1d(np.union1d(ps, gs), [void_class])  # rule 2: absent from both sides is dropped
+    if min_class_fraction > 0 and len(gs):  # rule 3
+        rare = [
+            c for c in classes for side in (ps, gs) if 0 < np.count_nonzero(side == c) < min_class_fraction * len(side)
+        ]
+        classes = np.setdiff1d(classes, rare)
+    things = np.intersect1d(classes, np.asarray(list(thing_classes), dtype=np.int64))
+    empty = {"pq": 0.0, "sq": 0.0, "rq": 0.0, "pq_things": None, "pq_stuff": None, "per_class": {}}
+    if len(classes) == 0:
+        return empty
     stride = int(max(pi.max(initial=0), gi.max(initial=0))) + 1
-    gt_valid, pred_valid = gs != void_class, ps != void_class
-    gt_seg = _segment_ids(gs, gi, things, stride)
-    pred_seg = _segment_ids(ps, pi, things, stride)
-    gt_ids, gt_area = np.unique(gt_seg[gt_valid], return_counts=True)
-    pred_ids, pred_area = np.unique(pred_seg[pred_valid], return_counts=True)
-    pred_on_void = np.zeros(len(pred_ids), np.int64)
-    on_void = pred_valid & ~gt_valid
-    ids, counts = np.unique(pred_seg[on_void], return_counts=True)
-    pred_on_void[np.searchsorted(pred_ids, ids)] = counts
-    both = gt_valid & pred_valid
-    pairs, inter = np.unique(np.stack([gt_seg[both], pred_seg[both]]), axis=1, return_counts=True)
-    g_idx, p_idx = np.searchsorted(gt_ids, pairs[0]), np.searchsorted(pred_ids, pairs[1])
-    same_class = gt_ids[g_idx] // stride == pred_ids[p_idx] // stride
-    union = gt_area[g_idx] + pred_area[p_idx] - pred_on_void[p_idx] - inter
-    iou = inter / union
-    match = same_class & (iou > 0.5)  # at most one partner each: IoU > 0.5 is unique
-    gt_matched = np.zeros(len(gt_ids), bool)
-    pred_matched = np.zeros(len(pred_ids), bool)
-    gt_matched[g_idx[match]] = pred_matched[p_idx[match]] = True
+    # segment ids: class * stride + instance (things) or class * stride (stuff); -1 the void colour
+    pred_seg = np.where(np.isin(ps, classes), _segment_ids(ps, pi, things, stride), -1)
+    gt_seg = np.where(np.isin(gs, classes), _segment_ids(gs, gi, things, stride), -1)
+    pairs, inter = np.unique(np.stack([pred_seg, gt_seg]), axis=1, return_counts=True)
+    pred_ids, pred_area = np.unique(pred_seg[pred_seg >= 0], return_counts=True)
+    gt_ids, gt_area = np.unique(gt_seg[gt_seg >= 0], return_counts=True)
+    pred_on_void = np.zeros(len(pred_ids), np.int64)  # |pred on void-colour GT|
+    rows = (pairs[1] < 0) & (pairs[0] >= 0)
+    pred_on_void[np.searchsorted(pred_ids, pairs[0][rows])] = inter[rows]
+    void_on_gt = np.zeros(len(gt_ids), np.int64)  # |void-colour pred on gt|
+    rows = (pairs[0] < 0) & (pairs[1] >= 0)
+    void_on_gt[np.searchsorted(gt_ids, pairs[1][rows])] = inter[rows]
 
-    gt_class, pred_class = gt_ids // stride, pred_ids // stride
-    valid_total = max(int(gt_valid.sum()), 1)
-    classes = np.union1d(gt_class, pred_class)
-    if min_class_fraction > 0:
-        gt_share = np.array([gt_area[gt_class == c].sum() for c in classes]) / valid_total
-        pred_share = np.array([pred_area[pred_class == c].sum() for c in classes]) / max(int(pred_valid.sum()), 1)
-        classes = classes[(gt_share >= min_class_fraction) & (pred_share >= min_class_fraction)]
+    both = (pairs[0] >= 0) & (pairs[1] >= 0) & (pairs[0] // stride == pairs[1] // stride)  # rule 4
+    p_idx, g_idx, inter = (
+        np.searchsorted(pred_ids, pairs[0][both]),
+        np.searchsorted(gt_ids, pairs[1][both]),
+        inter[both],
+    )
+    union = pred_area[p_idx] - pred_on_void[p_idx] + gt_area[g_idx] - void_on_gt[g_idx] - inter
+    iou = inter / union
+    match = iou > 0.5
+    pred_matched = np.zeros(len(pred_ids), bool)
+    gt_matched = np.zeros(len(gt_ids), bool)
+    pred_matched[p_idx[match]] = gt_matched[g_idx[match]] = True
+    fn = ~gt_matched & (void_on_gt <= 0.5 * gt_area)  # rule 5
+    fp = ~pred_matched & (pred_on_void <= 0.5 * pred_area)
+
     per_class = {}
-    for c in classes:
-        in_c = gt_ids[g_idx[match]] // stride == c
-        tp = int(in_c.sum())
-        iou_sum = float(iou[match][in_c].sum())
-        fn = int(((gt_class == c) & ~gt_matched).sum())
-        fp = int(((pred_class == c) & ~pred_matched & (pred_on_void <= 0.5 * pred_area)).sum())
-        if tp + fp + fn == 0:
-            continue
-        denom = tp + 0.5 * fp + 0.5 * fn
+    matched_class = pred_ids[p_idx[match]] // stride
+    for c in classes:  # rule 6
+        tp = int(np.count_nonzero(matched_class == c))
+        iou_sum = float(iou[match][matched_class == c].sum())
+        n_fp = int(np.count_nonzero(fp & (pred_ids // stride == c)))
+        n_fn = int(np.count_nonzero(fn & (gt_ids // stride == c)))
+        denom = tp + 0.5 * n_fp + 0.5 * n_fn
         per_class[int(c)] = {
-            "pq": 100 * iou_sum / denom,
+            "pq": 100 * iou_sum / denom if denom else 0.0,
             "sq": 100 * iou_sum / tp if tp else 0.0,
-            "rq": 100 * tp / denom,
+            "rq": 100 * tp / denom if denom else 0.0,
             "tp": tp,
-            "fp": fp,
-            "fn": fn,
+            "fp": n_fp,
+            "fn": n_fn,
         }
-    if not per_class:
-        return {"pq": 0.0, "sq": 0.0, "rq": 0.0, "per_class": {}}
-    with_tp = [v["sq"] for v in per_class.values() if v["tp"]]
+
+    def mean(key: str, kind: np.ndarray) -> float | None:
+        return float(np.mean([per_class[int(c)][key] for c in kind])) if len(kind) else None
+
+    stuff = np.setdiff1d(classes, things)
     return {
-        "pq": float(np.mean([v["pq"] for v in per_class.values()])),
-        "sq": float(np.mean(with_tp)) if with_tp else 0.0,
-        "rq": float(np.mean([v["rq"] for v in per_class.values()])),
+        "pq": mean("pq", classes),
+        "sq": mean("sq", classes),
+        "rq": mean("rq", classes),
+        "pq_things": mean("pq", things),
+        "pq_stuff": mean("pq", stuff),
         "per_class": per_class,
     }
 
