@@ -187,3 +187,26 @@ def test_the_training_views_can_be_scored_as_the_published_code_did(run, small_s
     assert metrics["settings"]["views"] == "train"
     assert metrics["settings"]["num_views"] == len(small_scene.split["train"])
     assert 0 < metrics["miou"] <= 100
+
+
+def test_a_checkpoint_that_would_run_code_when_loaded_is_refused(run, tmp_path):
+    import shutil
+
+    import torch
+
+    bad = tmp_path / "bad"
+    shutil.copytree(run, bad)
+    ckpt = torch.load(bad / "checkpoints" / "last.ckpt", weights_only=False)
+    ckpt["hyper_parameters"]["payload"] = _Payload(tmp_path / "ran")  # unpickling it would run code
+    torch.save(ckpt, bad / "checkpoints" / "pickled.ckpt")
+    with pytest.raises(CheckpointError, match="pickled.ckpt: not a checkpoint of this version"):
+        load_field(bad, "pickled.ckpt")
+    assert not (tmp_path / "ran").exists()
+
+
+class _Payload:
+    def __init__(self, path):
+        self.path = str(path)
+
+    def __reduce__(self):
+        return (open, (self.path, "w"))

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import logging
+import pickle
 from pathlib import Path
 
 import numpy as np
@@ -67,8 +68,9 @@ def load_field(run: Path, checkpoint: str) -> tuple[DictConfig, Scene, PanopticF
     scene: Scene = instantiate(train_cfg.data.reader)
     fingerprint = scene_fingerprint(scene)
     try:
-        module = PanopticFieldModule.load_from_checkpoint(ckpt_path, map_location="cpu")
-    except (RuntimeError, KeyError, TypeError) as err:
+        # tensors and plain values only: a checkpoint from elsewhere cannot run code when loaded
+        module = PanopticFieldModule.load_from_checkpoint(ckpt_path, map_location="cpu", weights_only=True)
+    except (RuntimeError, KeyError, TypeError, pickle.UnpicklingError) as err:
         raise CheckpointError(f"{ckpt_path}: not a checkpoint of this version of pvlff-train: {err}") from err
     if module.scene_fingerprint != fingerprint:
         raise CheckpointError(f"{ckpt_path}: trained on another scene (or another version of {scene.name!r})")
