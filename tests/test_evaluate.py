@@ -20,7 +20,20 @@ from pvlff.stages.evaluate import CheckpointError, check_views_in_bounds, evalua
 from pvlff.stages.train import train
 from pvlff.teachers.base import NoTextEncoderError
 
-KEYS = {"pq_scene", "pq_scene_filtered", "sq", "rq", "miou", "macc", "miou_denoised", "macc_denoised", "mcov", "mwcov"}
+KEYS = {
+    "pq_scene",
+    "pq_scene_filtered",
+    "pq_things",
+    "pq_stuff",
+    "sq",
+    "rq",
+    "miou",
+    "macc",
+    "miou_denoised",
+    "macc_denoised",
+    "mcov",
+    "mwcov",
+}
 
 
 def trained_run(small_scene_dir, cache_root, run: Path, extra: list[str]) -> Path:
@@ -56,8 +69,24 @@ def test_metrics_json_has_every_key_for_views_points_and_the_baseline(evaluated,
         for key in KEYS:
             assert 0 <= scores[key] <= 100, (key, scores[key])
     assert saved["miou"] > 0 and saved["mcov"] > 0 and saved["points"]["miou"] > 0
-    table = (out / "metrics.md").read_text()
-    assert table.count("\n") == 5 and "2D teachers alone" in table and "scene points" in table
+    table, per_class = (out / "metrics.md").read_text().split("\n\nPer class")
+    assert table.count("\n") == 4 and "2D teachers alone" in table and "scene points" in table
+    # where the error is: every class of the PQ, and the instance counts
+    names = small_scene.classes.names
+    evaluated = {names[c] for c in np.unique(small_scene.semantic[small_scene.split["test"]]) if c}
+    assert evaluated <= set(saved["per_class"])
+    for name in evaluated:
+        assert f"| {name} |" in per_class
+    things = {names[c] for c in small_scene.classes.thing_ids} & evaluated
+    assert things and all("mcov" in saved["per_class"][t] for t in things)
+    assert saved["thing_instances"]["gt"] == len(
+        {(s, i) for s, i in zip(small_scene.semantic[small_scene.split["test"]].ravel(),
+                                small_scene.instance[small_scene.split["test"]].ravel(), strict=True)
+         if names[s] in things}
+    )  # fmt: skip
+    # the tiny field predicts no thing class yet; the teachers do, with ids per frame: many segments
+    assert saved["baseline_2d"]["thing_instances"]["predicted"] > saved["thing_instances"]["gt"]
+    assert "Thing instances:" in per_class
 
 
 def test_panels_hierarchy_and_point_clouds_are_written(evaluated, small_scene):

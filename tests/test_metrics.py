@@ -114,3 +114,20 @@ def test_coverage_takes_the_best_iou_per_gt_instance_weighted_by_area():
     assert out["instances"] == 2
     assert out["mcov"] == pytest.approx(100 * (0.75 + 2 / 3) / 2)
     assert out["mwcov"] == pytest.approx(100 * (0.75 * 4 + 2 / 3 * 2) / 6)
+
+
+def test_thing_segments_count_class_and_id_pairs_over_all_views():
+    from pvlff.inference.scoring import thing_segments
+
+    mask = np.zeros(8, bool)
+    mask[[CHAIR, SOFA]] = True
+    semantic = np.array([[WALL, CHAIR, CHAIR, SOFA], [CHAIR, SOFA, SOFA, WALL]])
+    instance = np.array([[0, 1, 1, 1], [2, 1, 1, 0]])  # chair 1 and 2, sofa 1 seen in both views
+    assert thing_segments(semantic, instance, mask) == 3
+
+
+def test_coverage_per_class():
+    gs = np.array([CHAIR] * 4 + [SOFA] * 2 + [WALL] * 2)
+    gi = np.array([1] * 4 + [2] * 2 + [0] * 2)
+    out = instance_coverage(np.array([5, 5, 5, 6, 6, 6, -1, -1]), gs, gi, THINGS)
+    assert out["per_class"] == pytest.approx({CHAIR: 75.0, SOFA: 100 * 2 / 3})

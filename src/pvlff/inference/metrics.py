@@ -167,12 +167,12 @@ def instance_coverage(
 ) -> dict:
     """mCov: the mean over GT thing instances (one per (class, id), over all views) of the best
     IoU with any predicted instance (class-agnostic; ids < 0 are no instance); mWCov weights each
-    GT instance by its area.
-    Returns {"mcov", "mwcov", "instances"}."""
+    GT instance by its area; `per_class` is mCov over each thing class's GT instances.
+    Returns {"mcov", "mwcov", "instances", "per_class": {class: mcov}}."""
     pi, gs, gi = _check_shapes(pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance)
     things = np.isin(gs, np.asarray(list(thing_classes), dtype=np.int64))
     if not things.any():
-        return {"mcov": 0.0, "mwcov": 0.0, "instances": 0}
+        return {"mcov": 0.0, "mwcov": 0.0, "instances": 0, "per_class": {}}
     stride = int(gi.max()) + 1
     gt_seg = gs * stride + gi
     gt_ids, gt_inv, gt_area = np.unique(gt_seg[things], return_inverse=True, return_counts=True)
@@ -182,8 +182,10 @@ def instance_coverage(
     iou = np.where(pred_ids[pairs[1]] >= 0, inter / (gt_area[pairs[0]] + pred_area[pairs[1]] - inter), 0.0)
     best = np.zeros(len(gt_ids))
     np.maximum.at(best, pairs[0], iou)
+    gt_class = gt_ids // stride
     return {
         "mcov": 100 * float(best.mean()),
         "mwcov": 100 * float((best * gt_area).sum() / gt_area.sum()),
         "instances": len(gt_ids),
+        "per_class": {int(c): 100 * float(best[gt_class == c].mean()) for c in np.unique(gt_class)},
     }

@@ -9,7 +9,26 @@ from data_modules.classes import ClassSet
 from pvlff.inference.metrics import instance_coverage, scene_panoptic_quality, semantic_scores
 from pvlff.inference.panoptic import PanopticPrediction, fuse
 
-KEYS = ("pq_scene", "pq_scene_filtered", "sq", "rq", "miou", "macc", "miou_denoised", "macc_denoised", "mcov", "mwcov")
+KEYS = (
+    "pq_scene",
+    "pq_scene_filtered",
+    "pq_things",
+    "pq_stuff",
+    "sq",
+    "rq",
+    "miou",
+    "macc",
+    "miou_denoised",
+    "macc_denoised",
+    "mcov",
+    "mwcov",
+)
+
+
+def thing_segments(semantic: np.ndarray, instance: np.ndarray, thing_mask: np.ndarray) -> int:
+    """How many (thing class, instance id) segments a labelling [...] has over all its views."""
+    is_thing = thing_mask[semantic]
+    return len(np.unique(np.stack([semantic[is_thing], instance[is_thing]]), axis=1).T)
 
 
 def score(
@@ -23,24 +42,39 @@ def score(
 ) -> dict:
     """The metric keys (0-100) of a prediction of the same shape as the GT [...]: PQ^scene of the
     raw or denoised classes (`panoptic_classes`) fused with the instances, without and with the
-    `min_class_fraction` filter; mIoU and mAcc raw and denoised; mCov and mWCov. None where the
-    prediction lacks what a key needs."""
+    `min_class_fraction` filter, over things and stuff apart too; mIoU and mAcc raw and denoised;
+    mCov and mWCov. None where the prediction lacks what a key needs. Where the error is:
+    `per_class` (by class name: PQ, SQ, RQ, TP, FP, FN, raw IoU, mCov of things) and
+    `thing_instances` (predicted and GT thing segments, on pixels with a GT label)."""
     if panoptic_classes not in ("raw", "denoised"):
         raise ValueError(f"panoptic_classes must be raw or denoised, got {panoptic_classes!r}")
     n, void = len(classes), classes.void_id
     out = dict.fromkeys(KEYS)
+    per_class: dict[int, dict] = {}
     if pred.semantic is not None:
         raw = semantic_scores(pred.semantic, gt_semantic, n, void)
         out["miou"], out["macc"] = raw["miou"], raw["macc"]
+        for c in np.flatnonzero(~np.isnan(raw["iou"])):
+            per_class.setdefault(int(c), {})["iou"] = 100 * float(raw["iou"][c])
     if pred.denoised is not None:
         den = semantic_scores(pred.denoised, gt_semantic, n, void)
         out["miou_denoised"], out["macc_denoised"] = den["miou"], den["macc"]
         chosen = pred.semantic if panoptic_classes == "raw" else pred.denoised
         args = (chosen, fuse(chosen, pred.segments, classes.thing_mask), gt_semantic, gt_instance, classes.thing_ids)
         pq = scene_panoptic_quality(*args, void)
-        out.update(pq_scene=pq["pq"], sq=pq["sq"], rq=pq["rq"])
+        out.update(pq_scene=pq["pq"], sq=pq["sq"], rq=pq["rq"], pq_things=pq["pq_things"], pq_stuff=pq["pq_stuff"])
+        for c, stats in pq["per_class"].items():
+            per_class.setdefault(c, {}).update(stats)
+        labelled = gt_semantic != void
+        out["thing_instances"] = {
+            "predicted": thing_segments(chosen[labelled], args[1][labelled], classes.thing_mask),
+            "gt": thing_segments(gt_semantic[labelled], gt_instance[labelled], classes.thing_mask),
+        }
         out["pq_scene_filtered"] = scene_panoptic_quality(*args, void, min_class_fraction=min_class_fraction)["pq"]
     if pred.segments is not None:
         cov = instance_coverage(pred.segments, gt_semantic, gt_instance, classes.thing_ids)
         out["mcov"], out["mwcov"] = cov["mcov"], cov["mwcov"]
+        for c, mcov in cov["per_class"].items():
+            per_class.setdefault(c, {})["mcov"] = mcov
+    out["per_class"] = {classes.names[c]: per_class[c] for c in sorted(per_class)}
     return out

@@ -27,7 +27,7 @@ from pvlff.model.build import open_teachers
 from pvlff.model.module import PanopticFieldModule
 from pvlff.viz.evaluation import write_panels
 from pvlff.viz.features import pca_basis, pca_rgb
-from pvlff.viz.metrics_table import metrics_table
+from pvlff.viz.metrics_table import metrics_table, per_class_table
 
 log = logging.getLogger(__name__)
 
@@ -207,7 +207,8 @@ def evaluate(cfg: DictConfig) -> dict:
     }
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
     table = metrics_table(metrics)
-    (out_dir / "metrics.md").write_text(table + "\n")
+    per_class = f"Per class, rendered views (PQ^scene unfiltered):\n\n{per_class_table(metrics)}"
+    (out_dir / "metrics.md").write_text(f"{table}\n\n{per_class}\n")
     log.info("metrics of %s (%d %s views) in %s", scene.name, len(frames), cfg.views, out_dir / "metrics.md")
     print(table)
     if cfg.panels:

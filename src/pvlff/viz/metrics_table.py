@@ -5,6 +5,8 @@ from __future__ import annotations
 COLUMNS = (
     ("pq_scene", "PQ^scene"),
     ("pq_scene_filtered", "PQ^scene (filtered)"),
+    ("pq_things", "PQ things"),
+    ("pq_stuff", "PQ stuff"),
     ("sq", "SQ"),
     ("rq", "RQ"),
     ("miou", "mIoU"),
@@ -15,10 +17,14 @@ COLUMNS = (
     ("mwcov", "mWCov"),
 )
 ROWS = ((None, "3D field, rendered views"), ("points", "3D field, scene points"), ("baseline_2d", "2D teachers alone"))
+CLASS_COLUMNS = (("pq", "PQ"), ("sq", "SQ"), ("rq", "RQ"), ("tp", "TP"), ("fp", "FP"), ("fn", "FN"), ("iou", "IoU"),
+                 ("mcov", "mCov"))  # fmt: skip
 
 
 def _cell(value) -> str:
-    return "–" if value is None else f"{value:.1f}"
+    if value is None:
+        return "–"
+    return str(value) if isinstance(value, int) else f"{value:.1f}"
 
 
 def metrics_table(metrics: dict) -> str:
@@ -29,4 +35,16 @@ def metrics_table(metrics: dict) -> str:
         scores = metrics if key is None else metrics.get(key)
         if scores is not None:
             lines.append(f"| {title} | " + " | ".join(_cell(scores.get(k)) for k, _ in COLUMNS) + " |")
+    return "\n".join(lines)
+
+
+def per_class_table(scores: dict) -> str:
+    """One row per class of one prediction's `per_class` scores (PQ^scene's per class terms, the
+    raw IoU and, for things, mCov), and the thing segments predicted against the GT's."""
+    lines = ["| class | " + " | ".join(t for _, t in CLASS_COLUMNS) + " |", "|---" * (len(CLASS_COLUMNS) + 1) + "|"]
+    for name, values in scores.get("per_class", {}).items():
+        lines.append(f"| {name} | " + " | ".join(_cell(values.get(k)) for k, _ in CLASS_COLUMNS) + " |")
+    counts = scores.get("thing_instances")
+    if counts:
+        lines.append(f"\nThing instances: {counts['predicted']} predicted, {counts['gt']} in the ground truth.")
     return "\n".join(lines)
