@@ -122,3 +122,24 @@ def test_filter_masks_drops_small_and_duplicates_but_keeps_nested():
     assert len(kept) == 2
     np.testing.assert_array_equal(kept[0], big)
     np.testing.assert_array_equal(kept[1], inner)
+
+
+def test_ground_truth_masks_are_the_labelled_segments_of_a_frame(small_scene):
+    teacher = _teacher("instance", "gt_masks")
+    teacher.prepare(small_scene)
+    frame = small_scene.frame(3)
+    masks = teacher(frame)
+    labelled = frame.semantic != small_scene.classes.void_id
+    pairs = {(int(s), int(i)) for s, i in zip(frame.semantic[labelled], frame.instance[labelled], strict=True)}
+    assert len(masks) == len(pairs) and masks.dtype == bool
+    assert (masks.sum(0) == labelled).all()  # disjoint, covering every labelled pixel, never void
+    for m in masks:  # each mask is one whole (class, instance) segment
+        assert len({(int(s), int(i)) for s, i in zip(frame.semantic[m], frame.instance[m], strict=True)}) == 1
+
+
+def test_ground_truth_masks_refuse_a_scene_without_instances(small_scene):
+    import dataclasses
+
+    unlabelled = dataclasses.replace(small_scene, semantic=None, instance=None)
+    with pytest.raises(ValueError, match="no ground-truth instances: teacher/instance=gt_masks is a diagnosis"):
+        _teacher("instance", "gt_masks").prepare(unlabelled)
