@@ -39,7 +39,7 @@ def main(run_dir: str) -> dict:
     with torch.no_grad():
         feats = module.render_image(frame, scene.image_size, 4096)["instance"].numpy().reshape(-1, 8)
     rows = {}
-    clusters = fit_clusters(feats[:10000], 100, 10, {})
+    clusters = fit_clusters(feats[:10000], 100, 10, "leaf", {})
     h, w = scene.image_size
     rows[f"render + segment one view, {w}x{h}"] = segment_view(module, frame, (h, w), prompts, clusters)
     module.intrinsics[0] *= 480 / w  # the same camera resampled to 480x320
@@ -59,7 +59,7 @@ def main(run_dir: str) -> dict:
         for _ in range(3):  # median of three subsamples: HDBSCAN's time depends on the sample
             sample = everything[rng.choice(len(everything), n, replace=False)]
             start = time.perf_counter()
-            fit_clusters(sample, 100, 10, {})
+            fit_clusters(sample, 100, 10, "leaf", {})
             times.append(time.perf_counter() - start)
         rows[f"HDBSCAN (min_cluster_size 100, min_samples 10), {n} features"] = float(np.median(times))
     if scene.points is not None:

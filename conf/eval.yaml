@@ -21,6 +21,7 @@ instances:
   sample: 20000  # rendered F_I pixels clustered (the paper: 200,000 at 1/4 resolution); HDBSCAN time grows faster than linearly (benchmarks/RESULTS.md)
   min_cluster_size: 100  # as published
   min_samples: 10  # below min_cluster_size: faster, and more points kept out of noise
+  selection: leaf  # HDBSCAN's cluster selection: leaf (the finest clusters) or eom (the library's default, as published)
   level: 0  # 0: the finest instances (the leaves, as evaluated); higher: coarser, up the cluster tree
   refit: false  # true: cluster again even if clusters of this checkpoint and settings are saved
 denoise: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)

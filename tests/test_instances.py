@@ -19,7 +19,7 @@ def nested_blobs(seed: int = 0) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def clusters():
-    return fit_clusters(nested_blobs(), 100, 10, {"test": 1})
+    return fit_clusters(nested_blobs(), 100, 10, "leaf", {"test": 1})
 
 
 def test_leaves_are_the_four_clusters_and_the_next_level_the_two_groups(clusters):
@@ -55,10 +55,10 @@ def test_saved_clusters_are_reused_only_with_the_same_settings(clusters, tmp_pat
 
 
 def test_clustering_is_deterministic_and_refuses_too_few_points():
-    a, b = (fit_clusters(nested_blobs(), 100, 10, {}) for _ in range(2))
+    a, b = (fit_clusters(nested_blobs(), 100, 10, "leaf", {}) for _ in range(2))
     np.testing.assert_array_equal(a.centres, b.centres)
     with pytest.raises(ValueError, match="cannot form clusters"):
-        fit_clusters(nested_blobs()[:150], 100, 10, {})
+        fit_clusters(nested_blobs()[:150], 100, 10, "leaf", {})
 
 
 def test_majority_and_similarity_denoising_inside_instances():
@@ -74,3 +74,19 @@ def test_fusion_keeps_instances_on_things_only():
     things = np.array([False, False, True])
     out = fuse(np.array([1, 2, 2, -1]), np.array([5, 6, 7, 8]), things)
     np.testing.assert_array_equal(out, [0, 6, 7, 0])
+
+
+def test_excess_of_mass_selects_the_groups_where_leaf_selects_their_parts():
+    rng = np.random.default_rng(0)
+    centres = np.array([[1, 0, 0, 0], [1, 0.15, 0, 0], [0, 0, 1, 0], [0, 0, 1, 0.15]], float)
+    x = np.concatenate([c + 0.03 * rng.normal(size=(1000, 4)) for c in centres])
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    leaf, eom = (fit_clusters(x, 100, 100, selection, {}) for selection in ("leaf", "eom"))
+    assert len(leaf.centres) == 4 and len(eom.centres) == 2
+    # each selected group is the tree node whose children are two of the leaves
+    assert sorted(eom.leaf_node.tolist()) == sorted(set(leaf.parent[leaf.leaf_node].tolist()))
+    truth = np.repeat(np.arange(4), 1000) // 2
+    pairs = set(zip(eom.segments(eom.assign(x), 0).tolist(), truth.tolist(), strict=True))
+    assert len(pairs) == 2
+    with pytest.raises(ValueError, match="instances.selection must be leaf or eom"):
+        fit_clusters(x, 100, 100, "dbscan", {})

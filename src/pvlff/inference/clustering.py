@@ -1,7 +1,8 @@
 """Instances from rendered or queried instance features: HDBSCAN on a subsample, the cluster
 hierarchy it builds, and assignment of every pixel or point to a cluster centre.
 
-The finest instances are the leaves of HDBSCAN's condensed cluster tree; a cluster's centre is
+The finest instances are the clusters HDBSCAN selects from its condensed cluster tree (its
+leaves with `selection: leaf`, or by excess of mass as published with `eom`), called leaves here; a cluster's centre is
 the normalised mean of its exemplars (as published). A pixel goes to the leaf centre of highest
 cosine similarity (noise is never kept). Coarser levels replace every leaf by its ancestor
 `level` steps up the tree (never the root, which is everything), so that each coarse segment is
@@ -89,14 +90,34 @@ class InstanceClusters:
             return cls(**{k: data[k] for k in ("centres", "leaf_node", "parent", "birth", "size")}, settings=settings)
 
 
-def fit_clusters(features: np.ndarray, min_cluster_size: int, min_samples: int, settings: dict) -> InstanceClusters:
-    """Cluster unit features [P, D] with HDBSCAN and keep its tree of clusters."""
+def common_ancestor(nodes: np.ndarray, parent: np.ndarray) -> int:
+    """The deepest tree node that is an ancestor of (or is) every node of `nodes`."""
+    path = [int(nodes[0])]
+    while parent[path[-1]] >= 0:
+        path.append(int(parent[path[-1]]))
+    for node in nodes[1:]:
+        up = {int(node)}
+        while parent[node] >= 0:
+            node = parent[node]
+            up.add(int(node))
+        path = path[next(i for i, p in enumerate(path) if p in up) :]
+    return path[0]
+
+
+def fit_clusters(
+    features: np.ndarray, min_cluster_size: int, min_samples: int, selection: str, settings: dict
+) -> InstanceClusters:
+    """Cluster unit features [P, D] with HDBSCAN and keep its tree of clusters; `selection` is
+    HDBSCAN's cluster selection: leaf (the finest clusters) or eom (excess of mass, the library's
+    default and the published code's)."""
     if len(features) < 2 * min_cluster_size:
         raise ValueError(f"{len(features)} features cannot form clusters of at least {min_cluster_size}")
+    if selection not in ("leaf", "eom"):
+        raise ValueError(f"instances.selection must be leaf or eom, got {selection!r}")
     clusterer = hdbscan.HDBSCAN(
         min_cluster_size=min_cluster_size,
         min_samples=min_samples,
-        cluster_selection_method="leaf",
+        cluster_selection_method=selection,
         prediction_data=True,  # for the exemplars
         allow_single_cluster=True,
     ).fit(features.astype(np.float64))
@@ -123,8 +144,10 @@ def fit_clusters(features: np.ndarray, min_cluster_size: int, min_samples: int, 
         return InstanceClusters(
             centre / np.linalg.norm(centre), np.array([0]), parent[:1], birth[:1], size[:1], settings
         )
-    # a labelled point falls out of its leaf directly, so its parent in the tree is that leaf
-    leaf_node = np.array([new_of[int(point_parent[np.flatnonzero(labels == k)[0]])] for k in leaves])
+    # a selected cluster's points fall out of it or of the clusters below it (none below a leaf):
+    # the cluster is their parents' common ancestor
+    new_id = np.vectorize(new_of.__getitem__)
+    leaf_node = np.array([common_ancestor(new_id(np.unique(point_parent[labels == k])), parent) for k in leaves])
     centres = np.stack([clusterer.exemplars_[k].mean(0) for k in leaves])
     centres /= np.linalg.norm(centres, axis=1, keepdims=True)
     return InstanceClusters(centres.astype(np.float32), leaf_node, parent, birth, size, settings)

@@ -134,6 +134,7 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
         "sample": int(c.sample),
         "min_cluster_size": int(c.min_cluster_size),
         "min_samples": int(c.min_samples),
+        "selection": str(c.selection),
         "seed": int(cfg.seed),
     }
     saved = None if c.refit else InstanceClusters.load(path, settings)
@@ -142,7 +143,7 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
         return saved
     rng = np.random.default_rng(cfg.seed)
     sample = features[rng.choice(len(features), min(len(features), c.sample), replace=False)]
-    clusters = fit_clusters(sample, c.min_cluster_size, c.min_samples, settings)
+    clusters = fit_clusters(sample, c.min_cluster_size, c.min_samples, c.selection, settings)
     clusters.save(path)
     log.info(
         "%d instance clusters (%d levels) from %d features -> %s",
