@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 import sysconfig
@@ -31,8 +32,14 @@ def wheel_env(tmp_path_factory):
     """A venv holding only the pvlff wheel; its dependencies are the running environment's
     (added as a path, so no editable install of pvlff is activated there)."""
     tmp = tmp_path_factory.mktemp("wheel")
+    # built from a copy of the tracked files: a build/ folder left in the checkout could carry stale modules
+    tracked = subprocess.run(["git", "ls-files"], cwd=ROOT, capture_output=True, text=True, check=True).stdout.split()
+    source = tmp / "source"
+    for name in tracked:
+        (source / name).parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(ROOT / name, source / name)
     run(
-        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", tmp / "dist", ROOT],
+        [sys.executable, "-m", "pip", "wheel", "--no-deps", "--no-build-isolation", "-w", tmp / "dist", source],
         tmp,
         {**os.environ},
     )
