@@ -2,8 +2,9 @@
 negatives) pixels drawn from its class-agnostic masks, with their colour, depth and teacher
 features.
 
-A group picks one mask of the image with probability proportional to its area, an anchor and a
-positive inside it and `group_size - 2` negatives outside it. Masks may overlap and nest, and
+A group picks one mask of the image (with probability proportional to its area as published, or
+uniformly), an anchor and a positive inside it and `group_size - 2` negatives outside it (and,
+optionally, outside every mask that contains it). Masks may overlap and nest, and
 there may be any number of them. A frame with no masks gives plain random pixels (it still
 teaches colour, depth and semantics); invalid depth (0 or NaN) is kept and skipped by the
 depth loss.
@@ -29,6 +30,17 @@ class RaySettings:
     images_per_step: int
     groups_per_image: int
     group_size: int  # anchor + positive + negatives
+    mask_choice: str  # area: a mask's chance follows its area (published); uniform: every mask alike
+    negatives: str  # outside: outside the chosen mask (published); outside_containing: also outside
+    #                 every mask that contains it, so that nested masks never ask to push a part
+    #                 away from the object it belongs to
+    containment: float  # a mask contains another that lies this much (share of its pixels) inside it
+
+    def __post_init__(self):
+        if self.mask_choice not in ("area", "uniform"):
+            raise ValueError(f"data.rays.mask_choice must be area or uniform, got {self.mask_choice!r}")
+        if self.negatives not in ("outside", "outside_containing"):
+            raise ValueError(f"data.rays.negatives must be outside or outside_containing, got {self.negatives!r}")
 
 
 def _check_cache(cache: FeatureCache | MaskCache, scene: Scene, fingerprint: str) -> None:
@@ -64,6 +76,7 @@ class RayBatchSampler:
         self.frames = np.asarray(frames)
         counts = masks.meta["masks_per_frame"] if masks is not None else [0] * scene.num_frames
         self.mask_offsets = np.concatenate([[0], np.cumsum(counts)])  # global mask id = offset[frame] + index
+        self._container_cache: dict[int, list[np.ndarray]] = {}
 
     def share(self, world_size: int) -> RayBatchSampler:
         """The sampler of one of `world_size` ranks: each draws its own images, so that together
@@ -90,6 +103,16 @@ class RayBatchSampler:
         cols = np.minimum((pix[:, 1] + 0.5) * feats.shape[1] / w, feats.shape[1] - 1).astype(int)
         return np.asarray(feats[rows, cols], dtype=np.float32)
 
+    def _containers(self, frame: int) -> list[np.ndarray]:
+        """Per mask of a frame, the indices of the other masks that contain it (cached per frame)."""
+        if frame not in self._container_cache:
+            masks = self.masks.frame(frame).reshape(-1, self.scene.image_size[0] * self.scene.image_size[1])
+            f = masks.astype(np.float32)
+            inside = (f @ f.T) >= self.settings.containment * f.sum(1)[:, None]  # [i, j]: i lies in j
+            np.fill_diagonal(inside, False)
+            self._container_cache[frame] = [np.flatnonzero(row) for row in inside]
+        return self._container_cache[frame]
+
     def _groups(self, frame: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Pixels [G, group_size, 2] and global mask ids [G] of one image's groups."""
         s = self.settings
@@ -99,12 +122,24 @@ class RayBatchSampler:
         if len(usable) == 0:
             pix = rng.integers(0, h * w, (s.groups_per_image, s.group_size))
             return np.stack(np.divmod(pix, w), -1), np.full(s.groups_per_image, -1)
-        chosen = rng.choice(usable, s.groups_per_image, p=areas[usable] / areas[usable].sum())
+        weights = areas[usable] / areas[usable].sum() if s.mask_choice == "area" else None
+        chosen = rng.choice(usable, s.groups_per_image, p=weights)
         picked, which = np.unique(chosen, return_inverse=True)  # unpack only the chosen masks
         flat = self.masks.some(frame, picked).reshape(len(picked), h * w)
+        excluded = flat
+        if s.negatives == "outside_containing":
+            containers = self._containers(frame)
+            excluded = np.stack(
+                [
+                    f | self.masks.some(frame, containers[m]).any(0).reshape(-1)
+                    for f, m in zip(flat, picked, strict=True)
+                ]
+            )
         pixels = np.empty((s.groups_per_image, s.group_size), dtype=np.int64)
         for g, m in enumerate(which):
-            inside, outside = np.flatnonzero(flat[m]), np.flatnonzero(~flat[m])
+            inside, outside = np.flatnonzero(flat[m]), np.flatnonzero(~excluded[m])
+            if len(outside) == 0:  # the containing masks cover the image: outside the chosen one only
+                outside = np.flatnonzero(~flat[m])
             pixels[g, :2] = rng.choice(inside, 2, replace=len(inside) < 2)
             pixels[g, 2:] = rng.choice(outside, s.group_size - 2, replace=len(outside) < s.group_size - 2)
         return np.stack(np.divmod(pixels, w), -1), self.mask_offsets[frame] + chosen

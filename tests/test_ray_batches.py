@@ -14,7 +14,7 @@ from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, scene_fingerprint
 from pvlff.stages.precompute import precompute
 
-SETTINGS = RaySettings(images_per_step=3, groups_per_image=6, group_size=16)
+SETTINGS = RaySettings(3, 6, 16, "area", "outside", 0.95)
 
 
 @pytest.fixture(scope="module")
@@ -54,12 +54,50 @@ def test_groups_put_anchor_and_positive_inside_the_mask_and_negatives_outside(sm
 def test_large_masks_are_chosen_more_often(small_scene, caches):
     features, masks = caches
     sampler = RayBatchSampler(
-        small_scene, None, masks, RaySettings(1, 400, 3), np.array([0]), scene_fingerprint(small_scene)
+        small_scene,
+        None,
+        masks,
+        RaySettings(1, 400, 3, "area", "outside", 0.95),
+        np.array([0]),
+        scene_fingerprint(small_scene),
     )
     ids = sampler.sample(np.random.default_rng(1))["mask_id"].numpy()
     areas = masks.frame(0).reshape(len(masks.packed(0)), -1).sum(1)
     chosen_area = areas[ids].mean()
     assert chosen_area > 1.5 * areas.mean()  # area-weighted choice
+
+
+def test_uniform_mask_choice_ignores_area(small_scene, caches):
+    _, masks = caches
+    settings = RaySettings(1, 4000, 3, "uniform", "outside", 0.95)
+    sampler = RayBatchSampler(small_scene, None, masks, settings, np.array([0]), scene_fingerprint(small_scene))
+    ids = sampler.sample(np.random.default_rng(1))["mask_id"].numpy()
+    areas = masks.frame(0).reshape(len(masks.packed(0)), -1).sum(1)
+    usable = (areas >= 2) & (areas < small_scene.image_size[0] * small_scene.image_size[1])
+    assert abs(areas[ids].mean() - areas[usable].mean()) < 0.15 * areas[usable].mean()
+
+
+def test_negatives_can_stay_outside_every_mask_containing_the_chosen_one(small_scene, caches):
+    _, masks = caches
+    settings = RaySettings(1, 300, 16, "area", "outside_containing", 0.95)
+    sampler = RayBatchSampler(small_scene, None, masks, settings, np.array([0]), scene_fingerprint(small_scene))
+    batch = sampler.sample(np.random.default_rng(2))
+    frame_masks = masks.frame(0).reshape(len(masks.packed(0)), -1)
+    f = frame_masks.astype(np.float32)
+    contains = (f @ f.T) >= 0.95 * f.sum(1)[:, None]  # [i, j]: i lies in j (and i in itself)
+    pix = (batch["uv"].numpy() - 0.5).astype(int)[:, ::-1]
+    flat = pix[:, 0] * small_scene.image_size[1] + pix[:, 1]
+    nested_groups = 0
+    for g, mask_id in enumerate(batch["mask_id"].numpy()):
+        region = frame_masks[contains[mask_id]].any(0)  # the chosen mask and every mask containing it
+        negatives = flat[g * 16 + 2 : (g + 1) * 16]
+        if region.all():
+            continue  # nothing lies outside: the sampler falls back to outside the chosen mask
+        assert not region[negatives].any()
+        nested_groups += contains[mask_id].sum() > 1
+    assert nested_groups > 10  # the multiscale masks nest: the rule was exercised
+    with pytest.raises(ValueError, match="data.rays.negatives must be outside or outside_containing"):
+        RaySettings(1, 1, 3, "area", "inside", 0.95)
 
 
 def test_teacher_feature_is_the_nearest_cell(small_scene, caches):
