@@ -1,13 +1,14 @@
-"""The clustering rungs of the instance oracle ladder: one trained run evaluated with each
-HDBSCAN setting in turn (nothing retrained), to see what the clustering alone costs or gains.
+"""The clustering rungs of the instance oracle ladder: one trained run's held-out views rendered
+once, then clustered and scored under each HDBSCAN setting in turn (nothing retrained), to see
+what the clustering alone costs or gains.
 
 Each rung is a list of pvlff-eval overrides; the first is the default evaluation. Columns: the
 clusters found, predicted and GT thing instances, mCov, mWCov, PQ^scene (things, stuff), mIoU,
-mIoU* (denoised) and the seconds of the evaluation.
+mIoU* (denoised) and the seconds the clustering and scoring took.
 
 Usage: .venv/bin/python benchmarks/clustering_ladder.py RUN_DIR [--name NAME] [overrides for every rung ...]
-Evaluations go to RUN_DIR/clustering_ladder/<rung>/; prints a table and writes
-benchmarks/results/clustering_ladder_<NAME>.json.
+Clusters go to RUN_DIR/clustering_ladder/ (the run's own saved clusters are left alone); prints a
+table and writes benchmarks/results/clustering_ladder_<NAME>.json.
 """
 
 from __future__ import annotations
@@ -20,7 +21,8 @@ from hydra import compose, initialize_config_dir
 from results_file import write_result
 
 from pvlff.config import config_dir
-from pvlff.stages.evaluate import evaluate
+from pvlff.inference.scoring import score
+from pvlff.stages.evaluate import load_field, render_views, segment_views, semantic_prompts
 
 RUNGS = {
     "default (leaf, min_samples 10, 20k)": [],
@@ -33,25 +35,37 @@ RUNGS = {
 COLUMNS = ("mcov", "mwcov", "pq_scene", "pq_things", "pq_stuff", "miou", "miou_denoised")
 
 
+def eval_config(run_dir: Path, overrides: list[str]):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        return compose(config_name="eval", overrides=[f"run_dir={run_dir}", "output_dir=.", *overrides])
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--name", default="default")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
+    base = eval_config(args.run_dir, args.overrides)
+    train_cfg, scene, module, caches = load_field(args.run_dir, base.checkpoint)
+    frames = scene.split[base.views]
+    prompts = semantic_prompts(base, train_cfg, scene)
+    views = render_views(module, scene, frames, prompts, base.chunk)
+    gt = (scene.semantic[frames], scene.instance[frames])
+    out = args.run_dir / "clustering_ladder"
+    out.mkdir(exist_ok=True)
     rows = {}
-    for rung, overrides in RUNGS.items():
-        out = args.run_dir / "clustering_ladder" / rung.split(" (")[0].replace(" ", "_").replace(",", "")
-        settings = [f"run_dir={args.run_dir}", f"output_dir={out}", "panels=false", "points=false"]
-        with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-            cfg = compose(
-                config_name="eval", overrides=[*settings, "instances.refit=true", *overrides, *args.overrides]
-            )
+    for i, (rung, overrides) in enumerate(RUNGS.items()):
+        cfg = eval_config(args.run_dir, [*args.overrides, *overrides, "instances.refit=true"])
         start = time.perf_counter()
-        metrics = evaluate(cfg)
+        pred, clusters, _ = segment_views(
+            cfg, views, prompts, out / f"rung-{i}.clusters.npz", int(module.steps_trained), scene.classes.void_id
+        )
+        metrics = score(pred, *gt, scene.classes, min_class_fraction=cfg.min_class_fraction,
+                        panoptic_classes=cfg.panoptic_classes)  # fmt: skip
         rows[rung] = {k: metrics[k] for k in COLUMNS}
         rows[rung].update(
-            clusters=metrics["settings"]["instance_clusters"],
+            clusters=len(clusters.centres),
             things_predicted=metrics["thing_instances"]["predicted"],
             things_gt=metrics["thing_instances"]["gt"],
             seconds=round(time.perf_counter() - start, 1),

@@ -155,6 +155,23 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
     return clusters
 
 
+def segment_views(
+    cfg: DictConfig, views: list[dict], prompts: Prompts | None, clusters_path: Path, step: int, void_id: int
+):
+    """The panoptic prediction of rendered views (`render_views`): instances clustered from their
+    F_I (clusters saved at, or reused from, `clusters_path`), classes from the prompt similarities,
+    denoised inside the instances. Returns the prediction, the clusters and the leaf of every pixel
+    [V, H, W] (None without an instance head)."""
+    clusters = leaf = segments = None
+    if "instance" in views[0]:
+        feats = np.stack([v["instance"] for v in views])  # [V, H, W, D]
+        clusters = cluster_instances(cfg, feats.reshape(-1, feats.shape[-1]), clusters_path, step)
+        leaf = clusters.assign(feats)
+        segments = clusters.segments(leaf, min(cfg.instances.level, clusters.levels - 1))
+    similarity = np.stack([v["similarity"] for v in views]) if prompts is not None else None
+    return predict_labels(prompts, similarity, segments, cfg.denoise, void_id), clusters, leaf
+
+
 def evaluate(cfg: DictConfig) -> dict:
     """Score a trained field (and the 2D teachers) and write metrics.json, metrics.md, panels,
     the hierarchy figure and the panoptic point clouds into the run folder of this stage."""
@@ -175,15 +192,8 @@ def evaluate(cfg: DictConfig) -> dict:
     gt = (scene.semantic[frames], scene.instance[frames])
     scoring = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
 
-    clusters = leaf = segments = None
-    if "instance" in views[0]:
-        feats = np.stack([v["instance"] for v in views])  # [V, H, W, D]
-        path = caches["checkpoint"].with_suffix(".clusters.npz")
-        clusters = cluster_instances(cfg, feats.reshape(-1, feats.shape[-1]), path, step)
-        leaf = clusters.assign(feats)
-        segments = clusters.segments(leaf, min(cfg.instances.level, clusters.levels - 1))
-    similarity = np.stack([v["similarity"] for v in views]) if prompts is not None else None
-    pred = predict_labels(prompts, similarity, segments, cfg.denoise, scene.classes.void_id)
+    clusters_path = caches["checkpoint"].with_suffix(".clusters.npz")
+    pred, clusters, leaf = segment_views(cfg, views, prompts, clusters_path, step, scene.classes.void_id)
 
     metrics = score(pred, *gt, scene.classes, **scoring)
     if cfg.points and scene.points is not None:
@@ -200,7 +210,9 @@ def evaluate(cfg: DictConfig) -> dict:
         "prompts": prompts.words if prompts is not None else None,
         "instances": OmegaConf.to_container(cfg.instances),
         "instance_clusters": len(clusters.centres) if clusters is not None else 0,
-        "instance_segments": int(len(np.unique(segments))) if segments is not None else 0,  # at the level used
+        "instance_segments": int(len(np.unique(pred.segments)))
+        if pred.segments is not None
+        else 0,  # at the level used
         "denoise": cfg.denoise,
         "panoptic_classes": cfg.panoptic_classes,
         "min_class_fraction": cfg.min_class_fraction,
