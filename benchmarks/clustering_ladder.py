@@ -6,7 +6,7 @@ Each rung is a list of pvlff-eval overrides; the first is the default evaluation
 clusters found, predicted and GT thing instances, mCov, mWCov, PQ^scene (things, stuff), mIoU,
 mIoU* (denoised) and the seconds the clustering and scoring took.
 
-Usage: .venv/bin/python benchmarks/clustering_ladder.py RUN_DIR [--name NAME] [overrides for every rung ...]
+Usage: .venv/bin/python benchmarks/clustering_ladder.py RUN_DIR [overrides for every rung ...] [--name NAME]
 Clusters go to RUN_DIR/clustering_ladder/ (the run's own saved clusters are left alone); prints a
 table and writes benchmarks/results/clustering_ladder_<NAME>.json.
 """
