@@ -2,9 +2,9 @@
 hierarchy it builds, and assignment of every pixel or point to a cluster centre.
 
 The finest instances are the clusters HDBSCAN selects from its condensed cluster tree (its
-leaves with `selection: leaf`, or by excess of mass as published with `eom`), called leaves here; a cluster's centre is
-the normalised mean of its exemplars (as published). A pixel goes to the leaf centre of highest
-cosine similarity (noise is never kept). Coarser levels replace every leaf by its ancestor
+leaves with `selection: leaf`, or by excess of mass as published with `eom`), called leaves
+here; a cluster's centre is the normalised mean of its exemplars (as published). A pixel goes to
+the leaf centre of highest cosine similarity (noise is never kept). Coarser levels replace every leaf by its ancestor
 `level` steps up the tree (never the root, which is everything), so that each coarse segment is
 exactly a union of finer ones. Clusters are saved next to the checkpoint, so later views and
 points of the same field get the same ids.
