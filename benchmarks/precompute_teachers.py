@@ -23,7 +23,7 @@ from data_modules.teacher_cache import MaskCache, scene_fingerprint
 from pvlff.config import config_dir
 from pvlff.stages.precompute import ROLES, run_teacher
 
-TEACHERS = [("vl", "simulated_lseg"), ("vl", "random_conv"), ("instance", "multiscale")]
+TEACHERS = [("vl", "simulated_lseg"), ("vl", "random_conv"), ("instance", "multiscale"), ("instance", "simulated_sam")]
 
 
 def mask_coverage(scene, masks: MaskCache) -> dict:

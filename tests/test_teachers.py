@@ -143,3 +143,37 @@ def test_ground_truth_masks_refuse_a_scene_without_instances(small_scene):
     unlabelled = dataclasses.replace(small_scene, semantic=None, instance=None)
     with pytest.raises(ValueError, match="no ground-truth instances: teacher/instance=gt_masks is a diagnosis"):
         _teacher("instance", "gt_masks").prepare(unlabelled)
+
+
+def test_simulated_sam_gives_objects_and_their_parts_nested(small_scene):
+    teacher = _teacher(
+        "instance", "simulated_sam", ["teacher.instance.min_area=5", "teacher.instance.parts_probability=1"]
+    )
+    teacher.prepare(small_scene)
+    frame = small_scene.frame(2)
+    masks = teacher(frame)
+    np.testing.assert_array_equal(masks, teacher(frame))  # the same masks on every run
+    labelled = frame.semantic != small_scene.classes.void_id
+    segment = frame.semantic.astype(np.int64) * 1000 + frame.instance
+    objects = [segment == s for s in np.unique(segment[labelled])]
+    iou = np.array([[(m & o).sum() / (m | o).sum() for o in objects] for m in masks])
+    assert (iou.max(0) > 0.7).mean() > 0.6  # most objects found whole (boundaries jittered)
+    inside = np.array([[(m & o).sum() / m.sum() for o in objects] for m in masks])
+    parts = (inside.max(1) > 0.99) & (iou.max(1) < 0.9)  # wholly inside an object, smaller than it
+    assert parts.any()  # nested: parts inside the masks of their objects
+    assert ((masks & labelled).sum(axis=(1, 2)) > 0.8 * masks.sum(axis=(1, 2))).all()  # jitter: a pixel or two of void
+
+
+def test_simulated_sam_knobs_miss_and_drop(small_scene):
+    none = _teacher("instance", "simulated_sam", ["teacher.instance.miss_probability=1",
+                                                   "teacher.instance.merge_probability=0",
+                                                   "teacher.instance.parts_probability=0"])  # fmt: skip
+    none.prepare(small_scene)
+    assert len(none(small_scene.frame(0))) == 0
+    big = _teacher("instance", "simulated_sam", ["teacher.instance.min_area=400"])
+    big.prepare(small_scene)
+    assert (big(small_scene.frame(0)).sum(axis=(1, 2)) > 400).all()
+    import dataclasses
+
+    with pytest.raises(ValueError, match="no ground-truth instances: the simulated SAM needs them"):
+        none.prepare(dataclasses.replace(small_scene, semantic=None, instance=None))
