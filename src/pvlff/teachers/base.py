@@ -91,3 +91,19 @@ def filter_masks(masks: np.ndarray, min_area: int, max_iou: float) -> np.ndarray
         if not kept or iou[i, kept].max() <= max_iou:
             kept.append(i)
     return masks[big[kept]]
+
+
+def require_ground_truth(scene: Scene, teacher: str, instead: str) -> int:
+    """The void id of a scene whose GT instances a simulated teacher reads; a clear error naming
+    the real teacher to use `instead` where the scene has none."""
+    if scene.semantic is None or scene.instance is None or scene.classes is None:
+        raise ValueError(f"scene {scene.name!r} has no ground-truth instances: {teacher}; use {instead} on this scene")
+    return scene.classes.void_id
+
+
+def ground_truth_segments(frame: Frame, void_id: int | None) -> np.ndarray:
+    """[H, W] one id per GT (class, instance) segment of a frame, -1 on void (after prepare)."""
+    if void_id is None or frame.semantic is None or frame.instance is None:
+        raise ValueError(f"frame {frame.frame_id}: this teacher reads the scene's ground truth (prepare it first)")
+    segment = frame.semantic.astype(np.int64) * (int(frame.instance.max()) + 1) + frame.instance
+    return np.where(frame.semantic != void_id, segment, -1)

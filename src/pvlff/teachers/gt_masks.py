@@ -7,7 +7,7 @@ from __future__ import annotations
 import numpy as np
 
 from data_modules.scene import Frame, Scene
-from pvlff.teachers.base import InstanceTeacher
+from pvlff.teachers.base import InstanceTeacher, ground_truth_segments, require_ground_truth
 
 
 class GroundTruthMasks(InstanceTeacher):
@@ -16,18 +16,12 @@ class GroundTruthMasks(InstanceTeacher):
         self.void_id: int | None = None
 
     def prepare(self, scene: Scene) -> None:
-        if scene.semantic is None or scene.instance is None or scene.classes is None:
-            raise ValueError(
-                f"scene {scene.name!r} has no ground-truth instances: teacher/instance=gt_masks is a "
-                "diagnosis of scenes with labels; use a real mask teacher (teacher/instance=sam) here"
-            )
-        self.void_id = scene.classes.void_id
+        self.void_id = require_ground_truth(
+            scene, "teacher/instance=gt_masks is a diagnosis of scenes with labels", "a real mask teacher (sam)"
+        )
 
     def __call__(self, frame: Frame) -> np.ndarray:
-        if self.void_id is None or frame.semantic is None or frame.instance is None:
-            raise ValueError(f"frame {frame.frame_id}: gt_masks needs the scene's ground truth (prepare first)")
-        labelled = frame.semantic != self.void_id
-        segment = frame.semantic.astype(np.int64) * (int(frame.instance.max()) + 1) + frame.instance
-        ids, counts = np.unique(segment[labelled], return_counts=True)
+        segment = ground_truth_segments(frame, self.void_id)
+        ids, counts = np.unique(segment[segment >= 0], return_counts=True)
         ids = ids[counts > self.min_area]
-        return (segment[None] == ids[:, None, None]) & labelled[None]
+        return segment[None] == ids[:, None, None]

@@ -14,7 +14,7 @@ from scipy import ndimage
 from skimage.segmentation import felzenszwalb
 
 from data_modules.scene import Frame, Scene
-from pvlff.teachers.base import InstanceTeacher, filter_masks
+from pvlff.teachers.base import InstanceTeacher, filter_masks, ground_truth_segments, require_ground_truth
 
 
 class SimulatedSam(InstanceTeacher):
@@ -38,12 +38,9 @@ class SimulatedSam(InstanceTeacher):
         self.void_id: int | None = None
 
     def prepare(self, scene: Scene) -> None:
-        if scene.semantic is None or scene.instance is None or scene.classes is None:
-            raise ValueError(
-                f"scene {scene.name!r} has no ground-truth instances: the simulated SAM needs them; "
-                "use the real one (teacher/instance=sam) on this scene"
-            )
-        self.void_id = scene.classes.void_id
+        self.void_id = require_ground_truth(
+            scene, "the simulated SAM needs them", "the real one (teacher/instance=sam)"
+        )
 
     def _jitter(self, mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """The mask grown or shrunk by up to `jitter_pixels` (never emptied)."""
@@ -54,16 +51,9 @@ class SimulatedSam(InstanceTeacher):
         return moved if moved.any() else mask
 
     def __call__(self, frame: Frame) -> np.ndarray:
-        if self.void_id is None or frame.semantic is None or frame.instance is None:
-            raise ValueError(
-                f"frame {frame.frame_id}: the simulated SAM needs the scene's ground truth (prepare first)"
-            )
+        segment = ground_truth_segments(frame, self.void_id)
         rng = np.random.default_rng([self.seed, frame.index])  # the same masks for a frame on every run
-        labelled = frame.semantic != self.void_id
-        segment = np.where(
-            labelled, frame.semantic.astype(np.int64) * (int(frame.instance.max()) + 1) + frame.instance, -1
-        )
-        objects = [segment == s for s in np.unique(segment[labelled])]  # [H, W] each
+        objects = [segment == s for s in np.unique(segment[segment >= 0])]  # [H, W] each
         masks = [self._jitter(m, rng) for m in objects if rng.random() >= self.miss_probability]
         for i, a in enumerate(objects):  # touching objects, now and then seen as one
             touching = [b for b in objects[i + 1 :] if (ndimage.binary_dilation(a) & b).any()]
