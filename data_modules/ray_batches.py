@@ -22,7 +22,7 @@ from lightning import LightningDataModule
 from torch.utils.data import DataLoader, IterableDataset, get_worker_info
 
 from data_modules.scene import Scene
-from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache
+from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, pack_masks, unpack_masks
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,7 @@ class RayBatchSampler:
         self.frames = np.asarray(frames)
         counts = masks.meta["masks_per_frame"] if masks is not None else [0] * scene.num_frames
         self.mask_offsets = np.concatenate([[0], np.cumsum(counts)])  # global mask id = offset[frame] + index
-        self._container_cache: dict[int, list[np.ndarray]] = {}
+        self._exclusion_cache: dict[int, np.ndarray] = {}
 
     def share(self, world_size: int) -> RayBatchSampler:
         """The sampler of one of `world_size` ranks: each draws its own images, so that together
@@ -103,15 +103,15 @@ class RayBatchSampler:
         cols = np.minimum((pix[:, 1] + 0.5) * feats.shape[1] / w, feats.shape[1] - 1).astype(int)
         return np.asarray(feats[rows, cols], dtype=np.float32)
 
-    def _containers(self, frame: int) -> list[np.ndarray]:
-        """Per mask of a frame, the indices of the other masks that contain it (cached per frame)."""
-        if frame not in self._container_cache:
-            masks = self.masks.frame(frame).reshape(-1, self.scene.image_size[0] * self.scene.image_size[1])
+    def _exclusions(self, frame: int) -> np.ndarray:
+        """[M, ceil(H*W / 8)] packed bits: each mask of a frame together with every mask that
+        contains it (the pixels its negatives avoid with outside_containing); made once per frame."""
+        if frame not in self._exclusion_cache:
+            masks = self.masks.frame(frame).reshape(len(self.masks.packed(frame)), -1)
             f = masks.astype(np.float32)
-            inside = (f @ f.T) >= self.settings.containment * f.sum(1)[:, None]  # [i, j]: i lies in j
-            np.fill_diagonal(inside, False)
-            self._container_cache[frame] = [np.flatnonzero(row) for row in inside]
-        return self._container_cache[frame]
+            contains = (f @ f.T) >= self.settings.containment * f.sum(1)[:, None]  # [i, j]: i lies in j
+            self._exclusion_cache[frame] = pack_masks((contains.astype(np.float32) @ f) > 0)
+        return self._exclusion_cache[frame]
 
     def _groups(self, frame: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Pixels [G, group_size, 2] and global mask ids [G] of one image's groups."""
@@ -128,13 +128,7 @@ class RayBatchSampler:
         flat = self.masks.some(frame, picked).reshape(len(picked), h * w)
         excluded = flat
         if s.negatives == "outside_containing":
-            containers = self._containers(frame)
-            excluded = np.stack(
-                [
-                    f | self.masks.some(frame, containers[m]).any(0).reshape(-1)
-                    for f, m in zip(flat, picked, strict=True)
-                ]
-            )
+            excluded = unpack_masks(self._exclusions(frame)[picked], (h, w)).reshape(len(picked), h * w)
         pixels = np.empty((s.groups_per_image, s.group_size), dtype=np.int64)
         for g, m in enumerate(which):
             inside, outside = np.flatnonzero(flat[m]), np.flatnonzero(~excluded[m])
