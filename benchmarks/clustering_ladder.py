@@ -1,12 +1,14 @@
 """The clustering rungs of the instance oracle ladder: one trained run's held-out views rendered
-once, then clustered and scored under each HDBSCAN setting in turn (nothing retrained), to see
-what the clustering alone costs or gains.
+once, then clustered under each HDBSCAN setting in turn and scored under each way of fusing
+classes with the instances (nothing retrained), to see what the clustering and the fusion alone
+cost or gain.
 
-Each rung is a list of pvlff-eval overrides; the first is the default evaluation. Columns: the
-clusters found, predicted and GT thing instances, mCov, mWCov, PQ^scene (things, stuff), mIoU,
-mIoU* (denoised) and the seconds the clustering and scoring took.
+Each rung and each fusion is a list of pvlff-eval overrides; rung 0 is the default clustering.
+Columns: the clusters found, predicted and GT thing instances, mCov, mWCov, PQ^scene (things,
+stuff), mIoU, mIoU* (denoised) and the seconds the clustering and scoring took.
 
-Usage: .venv/bin/python benchmarks/clustering_ladder.py RUN_DIR [overrides for every rung ...] [--name NAME]
+Usage: .venv/bin/python benchmarks/clustering_ladder.py RUN_DIR [overrides for every rung ...]
+    [--name NAME] [--rungs 0,1,...] [--fusions raw,denoised,...]
 Clusters go to RUN_DIR/clustering_ladder/ (the run's own saved clusters are left alone); prints a
 table and writes benchmarks/results/clustering_ladder_<NAME>.json.
 """
@@ -31,6 +33,13 @@ RUNGS = {
     "published (eom, min_samples 100, 20k)": ["instances.selection=eom", "instances.min_samples=100"],
     "published, 100k pixels": ["instances.selection=eom", "instances.min_samples=100", "instances.sample=100000"],
     "min_cluster_size 30": ["instances.min_cluster_size=30"],
+    "200k pixels": ["instances.sample=200000"],
+}
+FUSIONS = {  # the classes fused with the instances for PQ, and how they are denoised
+    "raw": ["panoptic_classes=raw", "denoise=majority", "denoise_scope=all"],
+    "denoised": ["panoptic_classes=denoised", "denoise=majority", "denoise_scope=all"],
+    "denoised things": ["panoptic_classes=denoised", "denoise=majority", "denoise_scope=things"],
+    "similarity things": ["panoptic_classes=denoised", "denoise=similarity", "denoise_scope=things"],
 }
 COLUMNS = ("mcov", "mwcov", "pq_scene", "pq_things", "pq_stuff", "miou", "miou_denoised")
 
@@ -44,8 +53,15 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("run_dir", type=Path)
     parser.add_argument("--name", default="default")
+    parser.add_argument("--rungs", default=",".join(map(str, range(len(RUNGS)))), help="rung indices")
+    parser.add_argument("--fusions", default=",".join(FUSIONS), help="fusion names")
     parser.add_argument("overrides", nargs="*")
     args = parser.parse_args()
+    rungs = [list(RUNGS)[int(i)] for i in args.rungs.split(",")]
+    fusions = args.fusions.split(",")
+    unknown = set(fusions) - set(FUSIONS)
+    if unknown:
+        parser.error(f"unknown fusions {sorted(unknown)}; choose from {list(FUSIONS)}")
     base = eval_config(args.run_dir, args.overrides)
     train_cfg, scene, module, caches = load_field(args.run_dir, base.checkpoint)
     frames = scene.split[base.views]
@@ -55,22 +71,24 @@ def main() -> None:
     out = args.run_dir / "clustering_ladder"
     out.mkdir(exist_ok=True)
     rows = {}
-    for i, (rung, overrides) in enumerate(RUNGS.items()):
-        cfg = eval_config(args.run_dir, [*args.overrides, *overrides, "instances.refit=true"])
-        start = time.perf_counter()
-        pred, clusters, _ = segment_views(
-            cfg, views, prompts, out / f"rung-{i}.clusters.npz", int(module.steps_trained), scene.classes.void_id
-        )
-        metrics = score(pred, *gt, scene.classes, min_class_fraction=cfg.min_class_fraction,
-                        panoptic_classes=cfg.panoptic_classes)  # fmt: skip
-        rows[rung] = {k: metrics[k] for k in COLUMNS}
-        rows[rung].update(
-            clusters=len(clusters.centres),
-            things_predicted=metrics["thing_instances"]["predicted"],
-            things_gt=metrics["thing_instances"]["gt"],
-            seconds=round(time.perf_counter() - start, 1),
-            overrides=overrides,
-        )
+    for rung in rungs:
+        path = out / f"rung-{list(RUNGS).index(rung)}.clusters.npz"
+        for j, fusion in enumerate(fusions):
+            refit = "instances.refit=true" if j == 0 else "instances.refit=false"  # one fit a rung
+            cfg = eval_config(args.run_dir, [*args.overrides, *RUNGS[rung], *FUSIONS[fusion], refit])
+            start = time.perf_counter()
+            pred, clusters, _ = segment_views(cfg, views, prompts, path, int(module.steps_trained), scene.classes)
+            metrics = score(pred, *gt, scene.classes, min_class_fraction=cfg.min_class_fraction,
+                            panoptic_classes=cfg.panoptic_classes)  # fmt: skip
+            row = {k: metrics[k] for k in COLUMNS}
+            row.update(
+                clusters=len(clusters.centres),
+                things_predicted=metrics["thing_instances"]["predicted"],
+                things_gt=metrics["thing_instances"]["gt"],
+                seconds=round(time.perf_counter() - start, 1),
+                overrides=[*RUNGS[rung], *FUSIONS[fusion]],
+            )
+            rows[f"{rung}, {fusion}"] = row
     head = ["rung", "clusters", "things pred / GT", *COLUMNS, "s"]
     print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
     for rung, r in rows.items():

@@ -101,7 +101,7 @@ def main(overrides: list[str]) -> dict:
             lambda: semantic_loss(field.semantic(sem_in), torch.randn(rays, field.semantic_dim)).backward(), repeats
         )
     groups = torch.randn(rays // 16, 16, 8, requires_grad=True)
-    parts["contrastive loss"] = timed(lambda: contrastive_loss(groups, 0.1).backward(), repeats)
+    parts["contrastive loss"] = timed(lambda: contrastive_loss(groups, 0.1, True).backward(), repeats)
     result = {
         "overrides": ["experiment=builtin_cpu", *overrides],
         "rays_per_step": rays,

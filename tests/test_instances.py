@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pvlff.inference.clustering import InstanceClusters, fit_clusters
-from pvlff.inference.panoptic import denoise_majority, denoise_similarity, fuse
+from pvlff.inference.panoptic import denoise_majority, denoise_similarity, fuse, predict_labels
+from pvlff.inference.prompts import Prompts
 
 
 def nested_blobs(seed: int = 0) -> np.ndarray:
@@ -68,6 +69,25 @@ def test_majority_and_similarity_denoising_inside_instances():
     sims = np.array([[0.9, 0.1], [0.2, 0.3], [0.1, 0.2], [0.0, 1.0]])
     # instance 4 (rows 0-2): mean similarity [0.4, 0.2] -> prompt 0, although two rows prefer 1
     np.testing.assert_array_equal(denoise_similarity(sims, np.array([4, 4, 4, 5])), [0, 0, 0, 1])
+
+
+def test_thing_scope_denoises_things_and_leaves_stuff_alone():
+    # classes: 0 void, 1 wall (stuff), 2 chair, 3 table (things); prompts for 1, 2, 3
+    prompts = Prompts(["wall", "chair", "table"], np.array([1, 2, 3]), np.eye(3, dtype=np.float32))
+    things = np.array([False, False, True, True])
+    # one instance straddles a wall (4 pixels) and a chair (3 pixels, one read as a table)
+    raw_prompt = np.array([0, 0, 0, 0, 1, 1, 2, 1])  # the last pixel is its own instance
+    similarity = np.eye(3)[raw_prompt] * 0.5 + 0.1
+    segments = np.array([4, 4, 4, 4, 4, 4, 4, 5])
+    # scope all (published): the wall wins the vote and swallows the chair
+    every = predict_labels(prompts, similarity, segments, "majority", 0, "all", things)
+    np.testing.assert_array_equal(every.semantic, [1, 1, 1, 1, 2, 2, 3, 2])
+    np.testing.assert_array_equal(every.denoised, [1, 1, 1, 1, 1, 1, 1, 2])
+    for method in ("majority", "similarity"):  # scope things: the wall stays, the chair is one chair
+        guarded = predict_labels(prompts, similarity, segments, method, 0, "things", things)
+        np.testing.assert_array_equal(guarded.denoised, [1, 1, 1, 1, 2, 2, 2, 2], err_msg=method)
+    with pytest.raises(ValueError, match="denoise_scope"):
+        predict_labels(prompts, similarity, segments, "majority", 0, "stuff", things)
 
 
 def test_fusion_keeps_instances_on_things_only():

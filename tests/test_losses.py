@@ -15,7 +15,7 @@ def test_contrastive_loss_by_hand():
     a = torch.tensor([1.0, 0.0])
     p = torch.tensor([1.0, 0.0])  # cos 1
     n1, n2 = torch.tensor([0.0, 1.0]), torch.tensor([-1.0, 0.0])  # cos 0 and -1
-    loss = contrastive_loss(torch.stack([a, p, n1, n2])[None], temperature=0.1)
+    loss = contrastive_loss(torch.stack([a, p, n1, n2])[None], temperature=0.1, anchors_only=True)
     expected = -math.log(math.exp(10) / (math.exp(10) + math.exp(0) + math.exp(-10)))
     assert abs(loss.item() - expected) < 1e-6
 
@@ -26,10 +26,22 @@ def test_contrastive_loss_prefers_anchors_near_their_positive_and_moves_only_anc
     good[:, 1] = good[:, 0] + 0.01 * torch.randn(8, 4)  # positives next to the anchors
     bad = good.clone()
     bad[:, 1] = -good[:, 0]  # positives opposite the anchors
-    assert contrastive_loss(good, 0.1) < contrastive_loss(bad, 0.1)
+    assert contrastive_loss(good, 0.1, True) < contrastive_loss(bad, 0.1, True)
     groups = good.clone().requires_grad_(True)
-    contrastive_loss(groups, 0.1).backward()
+    contrastive_loss(groups, 0.1, True).backward()
     assert groups.grad[:, 0].abs().sum() > 0 and groups.grad[:, 1:].abs().sum() == 0  # detached
+
+
+def test_contrastive_loss_on_every_ray_pulls_the_positive_and_pushes_the_negatives():
+    torch.manual_seed(0)
+    groups = torch.nn.functional.normalize(torch.randn(8, 16, 4), dim=-1).requires_grad_(True)
+    loss = contrastive_loss(groups, 0.1, anchors_only=False)
+    assert loss == contrastive_loss(groups, 0.1, anchors_only=True)  # the same value, more gradient
+    loss.backward()
+    anchor, grad = groups.detach()[:, 0], groups.grad
+    # a step against the gradient brings the positive towards the anchor, each negative away
+    assert ((grad[:, 1] * anchor).sum(-1) < 0).all()
+    assert ((grad[:, 2:] * anchor[:, None]).sum(-1) > 0).all()
 
 
 def test_slow_center_loss_is_zero_at_the_centre_and_grows_away():

@@ -14,29 +14,41 @@ def denoise_majority(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
     """Every element of an instance takes the instance's most frequent class (over all views).
     semantic, instance: int arrays of one shape; classes >= -1 (-1 kept as a class)."""
     sem, inst = semantic.reshape(-1) + 1, instance.reshape(-1)
+    if len(sem) == 0:
+        return semantic.copy()
     _, inst_idx = np.unique(inst, return_inverse=True)
     counts = np.zeros((inst_idx.max() + 1, sem.max() + 1), np.int64)
     np.add.at(counts, (inst_idx, sem), 1)
     return (counts.argmax(1)[inst_idx] - 1).reshape(semantic.shape)
 
 
-def denoise_similarity(similarity: np.ndarray, instance: np.ndarray) -> np.ndarray:
+def denoise_similarity(similarity: np.ndarray, instance: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
     """Every element of an instance takes the prompt of highest mean similarity over the
-    instance. similarity [..., P], instance [...]; returns prompt indices [...]."""
+    instance, among the `allowed` prompts [P] bool (None: all). similarity [..., P], instance
+    [...]; returns prompt indices [...]."""
     sims = similarity.reshape(-1, similarity.shape[-1])
+    if len(sims) == 0:
+        return np.zeros(instance.shape, np.int64)
     _, inst_idx = np.unique(instance.reshape(-1), return_inverse=True)
     sums = np.zeros((inst_idx.max() + 1, sims.shape[1]))
     np.add.at(sums, inst_idx, sims)
+    if allowed is not None:
+        sums[:, ~allowed] = -np.inf
     return sums.argmax(1)[inst_idx].reshape(instance.shape)
+
+
+def is_thing(semantic: np.ndarray, thing_mask: np.ndarray) -> np.ndarray:
+    """Where class ids [...] are thing classes (thing_mask [K] bool); unknown ids (< 0) are not."""
+    out = np.zeros(semantic.shape, bool)
+    known = semantic >= 0
+    out[known] = thing_mask[semantic[known]]
+    return out
 
 
 def fuse(semantic: np.ndarray, instance: np.ndarray, thing_mask: np.ndarray) -> np.ndarray:
     """Panoptic instance ids: the instance id on thing classes, 0 on stuff (one segment per class)
     and on unknown classes (< 0). thing_mask [K] bool over class ids."""
-    is_thing = np.zeros(semantic.shape, bool)
-    known = semantic >= 0
-    is_thing[known] = thing_mask[semantic[known]]
-    return np.where(is_thing, instance, 0)
+    return np.where(is_thing(semantic, thing_mask), instance, 0)
 
 
 @dataclass(frozen=True)
@@ -49,25 +61,38 @@ class PanopticPrediction:
     segments: np.ndarray | None  # instance ids (0: none)
 
 
+DENOISE_SCOPES = ("all", "things")
+
+
 def predict_labels(
     prompts: Prompts | None,
     similarity: np.ndarray | None,
     segments: np.ndarray | None,
     denoise: str,
     void_id: int,
+    scope: str,
+    thing_mask: np.ndarray,
 ) -> PanopticPrediction:
     """Similarity to the prompts [..., P] -> raw classes -> classes denoised inside `segments` [...]
-    (`denoise`: majority, the vote of raw classes; similarity, the highest mean prompt similarity)."""
+    (`denoise`: majority, the vote of raw classes; similarity, the highest mean prompt similarity).
+    `scope` all: every element takes its instance's class (published); things: only elements of
+    a raw thing class (thing_mask [K] bool) vote and change, choosing among thing classes, while
+    stuff keeps its raw class, as panoptic fusion never splits stuff into instances."""
     if denoise not in ("majority", "similarity"):
         raise ValueError(f"denoise must be majority or similarity, got {denoise!r}")
+    if scope not in DENOISE_SCOPES:
+        raise ValueError(f"denoise_scope must be one of {DENOISE_SCOPES}, got {scope!r}")
     if prompts is None or similarity is None:
         return PanopticPrediction(None, None, segments)
     class_ids = np.where(prompts.class_ids < 0, void_id, prompts.class_ids)  # [P]
     semantic = class_ids[similarity.argmax(-1)]
-    denoised = None
-    if segments is not None:
-        if denoise == "majority":
-            denoised = denoise_majority(semantic, segments)
-        else:
-            denoised = class_ids[denoise_similarity(similarity, segments)]
+    if segments is None:
+        return PanopticPrediction(semantic, None, segments)
+    voters = np.ones(semantic.shape, bool) if scope == "all" else is_thing(semantic, thing_mask)
+    allowed = None if scope == "all" else thing_mask[class_ids]  # [P]
+    denoised = semantic.copy()
+    if denoise == "majority":
+        denoised[voters] = denoise_majority(semantic[voters], segments[voters])
+    else:
+        denoised[voters] = class_ids[denoise_similarity(similarity[voters], segments[voters], allowed)]
     return PanopticPrediction(semantic, denoised, segments)

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
 from data_modules.scene import Scene
 from data_modules.teacher_cache import FeatureCache, MaskCache
-from pvlff.inference.panoptic import PanopticPrediction, predict_labels
+from pvlff.inference.panoptic import PanopticPrediction
 from pvlff.inference.prompts import Prompts
 
 
@@ -43,10 +45,11 @@ def teacher_prediction(
     features: FeatureCache | None,
     masks: MaskCache | None,
     prompts: Prompts | None,
-    denoise: str,
+    labels: Callable[[np.ndarray | None, np.ndarray | None], PanopticPrediction],
 ) -> PanopticPrediction:
-    """The teachers' semantics and masks on `frames`, denoised as the field's are."""
+    """The teachers' semantics and masks on `frames`, labelled by `labels(similarity [V, H, W, P],
+    segments [V, H, W])` (the field's own denoising)."""
     segments = teacher_segments(masks, frames, scene.image_size) if masks is not None else None
     usable = features is not None and prompts is not None
     similarity = teacher_similarity(features, frames, scene.image_size, prompts) if usable else None
-    return predict_labels(prompts, similarity, segments, denoise, scene.classes.void_id)
+    return labels(similarity, segments)

@@ -31,12 +31,15 @@ def semantic_loss(pred: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
     return (pred - teacher).abs().sum(-1).mean() / pred.shape[-1]
 
 
-def contrastive_loss(groups: torch.Tensor, temperature: float) -> torch.Tensor:
+def contrastive_loss(groups: torch.Tensor, temperature: float, anchors_only: bool) -> torch.Tensor:
     """InfoNCE over groups [G, 2 + K, D] of (anchor, positive, K negatives) instance features:
     cross-entropy of [cos(a, p), cos(a, n_1..K)] / temperature with the positive as target.
-    Positives and negatives are detached: only the anchors are pulled and pushed."""
+    anchors_only: positives and negatives are detached, only the anchors are pulled and pushed
+    (published); else every ray of a group learns: the positive is pulled, the negatives pushed."""
     groups = F.normalize(groups, dim=-1)
-    anchor, others = groups[:, 0], groups[:, 1:].detach()
+    anchor, others = groups[:, 0], groups[:, 1:]
+    if anchors_only:
+        others = others.detach()
     logits = torch.einsum("gd,gkd->gk", anchor, others) / temperature
     return F.cross_entropy(logits, torch.zeros(len(groups), dtype=torch.long, device=groups.device))
 

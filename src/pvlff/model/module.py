@@ -50,6 +50,7 @@ class PanopticFieldModule(LightningModule):
         self.slow_cfg = from_mapping(SlowCenterSettings, model["slow_center"], "model.slow_center")
         self.semantic_rendering, self.background = model["semantic_rendering"], model["background"]
         self.feature_lr = model["feature_lr"]
+        self.instance_density_gradient = model["instance_density_gradient"]
         self.use_slow_center = self.slow_cfg.enabled and self.field.instance is not None and num_masks > 0
         if self.use_slow_center:
             self.ema = EmaCopy(self.field, self.slow_cfg.ema_decay)
@@ -113,7 +114,10 @@ class PanopticFieldModule(LightningModule):
             else:  # deferred: composite the head's input, decode once per ray
                 result["semantic"] = self.field.semantic(composite(weights, sem_in))
         if "instance" in out:
-            result["instance"] = F.normalize(composite(weights, out["instance"].view(r, k, -1)), dim=-1)
+            # without the density gradient, the contrastive loss cannot bend the geometry (and F_G,
+            # which F_S decodes) to separate the masks: F_I learns on the surfaces as they are
+            inst_weights = weights if self.instance_density_gradient else weights.detach()
+            result["instance"] = F.normalize(composite(inst_weights, out["instance"].view(r, k, -1)), dim=-1)
         return result
 
     def rays_of(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
@@ -189,7 +193,7 @@ class PanopticFieldModule(LightningModule):
         real = ids >= 0  # groups of frames with masks
         if not real.any():
             return feats.sum() * 0.0
-        loss = contrastive_loss(feats[real], self.loss_cfg.temperature)
+        loss = contrastive_loss(feats[real], self.loss_cfg.temperature, self.loss_cfg.contrastive_anchors_only)
         if self.use_slow_center:
             anchors = feats[real, 0]
             with torch.no_grad():  # the EMA branch on the anchors' own samples, composited with their weights

@@ -44,6 +44,7 @@ class LossSettings:
     min_depth: float  # GT depth at or below this is invalid
     temperature: float  # of the contrastive cross-entropy
     group_size: int  # rays per contrastive group: anchor, positive, negatives
+    contrastive_anchors_only: bool  # only the anchors learn (published); false: every ray of a group
 
 
 @dataclass(frozen=True)

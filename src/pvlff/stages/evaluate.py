@@ -14,12 +14,13 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from data_modules.classes import ClassSet
 from data_modules.label_colors import class_colors, instance_colors
 from data_modules.ply import write_ply
 from data_modules.scene import Scene
 from data_modules.teacher_cache import scene_fingerprint
 from pvlff.inference.clustering import InstanceClusters, fit_clusters
-from pvlff.inference.panoptic import fuse, predict_labels
+from pvlff.inference.panoptic import PanopticPrediction, fuse, predict_labels
 from pvlff.inference.prompts import Prompts, encode_prompts, prompt_words
 from pvlff.inference.scoring import score
 from pvlff.inference.teacher_baseline import teacher_prediction
@@ -155,8 +156,15 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
     return clusters
 
 
+def labels(cfg: DictConfig, prompts: Prompts | None, similarity, segments, classes: ClassSet) -> PanopticPrediction:
+    """`predict_labels` with the evaluation's denoising settings."""
+    return predict_labels(
+        prompts, similarity, segments, cfg.denoise, classes.void_id, cfg.denoise_scope, classes.thing_mask
+    )
+
+
 def segment_views(
-    cfg: DictConfig, views: list[dict], prompts: Prompts | None, clusters_path: Path, step: int, void_id: int
+    cfg: DictConfig, views: list[dict], prompts: Prompts | None, clusters_path: Path, step: int, classes: ClassSet
 ):
     """The panoptic prediction of rendered views (`render_views`): instances clustered from their
     F_I (clusters saved at, or reused from, `clusters_path`), classes from the prompt similarities,
@@ -169,7 +177,7 @@ def segment_views(
         leaf = clusters.assign(feats)
         segments = clusters.segments(leaf, min(cfg.instances.level, clusters.levels - 1))
     similarity = np.stack([v["similarity"] for v in views]) if prompts is not None else None
-    return predict_labels(prompts, similarity, segments, cfg.denoise, void_id), clusters, leaf
+    return labels(cfg, prompts, similarity, segments, classes), clusters, leaf
 
 
 def evaluate(cfg: DictConfig) -> dict:
@@ -193,12 +201,14 @@ def evaluate(cfg: DictConfig) -> dict:
     scoring = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
 
     clusters_path = caches["checkpoint"].with_suffix(".clusters.npz")
-    pred, clusters, leaf = segment_views(cfg, views, prompts, clusters_path, step, scene.classes.void_id)
+    pred, clusters, leaf = segment_views(cfg, views, prompts, clusters_path, step, scene.classes)
 
     metrics = score(pred, *gt, scene.classes, **scoring)
     if cfg.points and scene.points is not None:
         metrics["points"] = score_points(cfg, module, scene, prompts, clusters, out_dir)
-    baseline = teacher_prediction(scene, frames, caches["vl"], caches["instance"], prompts, cfg.denoise)
+    baseline = teacher_prediction(
+        scene, frames, caches["vl"], caches["instance"], prompts, lambda sim, seg: labels(cfg, prompts, sim, seg, scene.classes)
+    )
     metrics["baseline_2d"] = score(baseline, *gt, scene.classes, **scoring)
     metrics["settings"] = {
         "run_dir": str(run),
@@ -214,6 +224,7 @@ def evaluate(cfg: DictConfig) -> dict:
         if pred.segments is not None
         else 0,  # at the level used
         "denoise": cfg.denoise,
+        "denoise_scope": cfg.denoise_scope,
         "panoptic_classes": cfg.panoptic_classes,
         "min_class_fraction": cfg.min_class_fraction,
         "train_overrides": train_overrides(run),
@@ -240,7 +251,7 @@ def score_points(cfg, module, scene: Scene, prompts: Prompts | None, clusters, o
     if prompts is not None and "semantic" in out:
         similarity = prompts.classify(out["semantic"])[1]
     classes = scene.classes
-    pred = predict_labels(prompts, similarity, segments, cfg.denoise, classes.void_id)
+    pred = labels(cfg, prompts, similarity, segments, classes)
     label = pred.denoised if pred.denoised is not None else pred.semantic
     pred_sem = label if label is not None else np.full(len(pts.xyz), classes.void_id, np.int64)
     pred_inst = fuse(pred_sem, segments, classes.thing_mask) if segments is not None else np.zeros_like(pred_sem)
