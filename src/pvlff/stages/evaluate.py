@@ -206,9 +206,8 @@ def evaluate(cfg: DictConfig) -> dict:
     metrics = score(pred, *gt, scene.classes, **scoring)
     if cfg.points and scene.points is not None:
         metrics["points"] = score_points(cfg, module, scene, prompts, clusters, out_dir)
-    baseline = teacher_prediction(
-        scene, frames, caches["vl"], caches["instance"], prompts, lambda sim, seg: labels(cfg, prompts, sim, seg, scene.classes)
-    )
+    teacher_labels = lambda sim, seg: labels(cfg, prompts, sim, seg, scene.classes)  # noqa: E731
+    baseline = teacher_prediction(scene, frames, caches["vl"], caches["instance"], prompts, teacher_labels)
     metrics["baseline_2d"] = score(baseline, *gt, scene.classes, **scoring)
     metrics["settings"] = {
         "run_dir": str(run),
