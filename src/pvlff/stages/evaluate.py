@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import logging
 import pickle
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -206,7 +207,7 @@ def evaluate(cfg: DictConfig) -> dict:
     metrics = score(pred, *gt, scene.classes, **scoring)
     if cfg.points and scene.points is not None:
         metrics["points"] = score_points(cfg, module, scene, prompts, clusters, out_dir)
-    teacher_labels = lambda sim, seg: labels(cfg, prompts, sim, seg, scene.classes)  # noqa: E731
+    teacher_labels = partial(labels, cfg, prompts, classes=scene.classes)
     baseline = teacher_prediction(scene, frames, caches["vl"], caches["instance"], prompts, teacher_labels)
     metrics["baseline_2d"] = score(baseline, *gt, scene.classes, **scoring)
     metrics["settings"] = {
