@@ -71,21 +71,21 @@ def test_majority_and_similarity_denoising_inside_instances():
     np.testing.assert_array_equal(denoise_similarity(sims, np.array([4, 4, 4, 5])), [0, 0, 0, 1])
 
 
-def test_thing_scope_denoises_things_and_leaves_stuff_alone():
-    # classes: 0 void, 1 wall (stuff), 2 chair, 3 table (things); prompts for 1, 2, 3
-    prompts = Prompts(["wall", "chair", "table"], np.array([1, 2, 3]), np.eye(3, dtype=np.float32))
-    things = np.array([False, False, True, True])
-    # one instance straddles a wall (4 pixels) and a chair (3 pixels, one read as a table)
-    raw_prompt = np.array([0, 0, 0, 0, 1, 1, 2, 1])  # the last pixel is its own instance
-    similarity = np.eye(3)[raw_prompt] * 0.5 + 0.1
-    segments = np.array([4, 4, 4, 4, 4, 4, 4, 5])
-    # scope all (published): the wall wins the vote and swallows the chair
+def test_thing_scope_denoises_thing_pixels_and_leaves_stuff_alone():
+    # classes: 0 void, 1 wall, 2 floor (stuff), 3 chair, 4 bed (things); a prompt for each of 1-4
+    prompts = Prompts(["wall", "floor", "chair", "bed"], np.array([1, 2, 3, 4]), np.eye(4, dtype=np.float32))
+    things = np.array([False, False, False, True, True])
+    # instance 7: a chair (4 pixels, one read as a bed) that also took 2 wall pixels;
+    # instance 8: floor (4 pixels) and one stray pixel read as a chair
+    raw_prompt = np.array([0, 0, 2, 2, 2, 3, 1, 1, 1, 1, 2])
+    similarity = np.eye(4)[raw_prompt] * 0.5 + 0.1
+    segments = np.array([7, 7, 7, 7, 7, 7, 8, 8, 8, 8, 8])
     every = predict_labels(prompts, similarity, segments, "majority", 0, "all", things)
-    np.testing.assert_array_equal(every.semantic, [1, 1, 1, 1, 2, 2, 3, 2])
-    np.testing.assert_array_equal(every.denoised, [1, 1, 1, 1, 1, 1, 1, 2])
-    for method in ("majority", "similarity"):  # scope things: the wall stays, the chair is one chair
+    np.testing.assert_array_equal(every.semantic, [1, 1, 3, 3, 3, 4, 2, 2, 2, 2, 3])
+    np.testing.assert_array_equal(every.denoised, [3, 3, 3, 3, 3, 3, 2, 2, 2, 2, 2])  # the wall became chair
+    for method in ("majority", "similarity"):  # scope things: the wall stays wall, the stray pixel floor
         guarded = predict_labels(prompts, similarity, segments, method, 0, "things", things)
-        np.testing.assert_array_equal(guarded.denoised, [1, 1, 1, 1, 2, 2, 2, 2], err_msg=method)
+        np.testing.assert_array_equal(guarded.denoised, [1, 1, 3, 3, 3, 3, 2, 2, 2, 2, 2], err_msg=method)
     with pytest.raises(ValueError, match="denoise_scope"):
         predict_labels(prompts, similarity, segments, "majority", 0, "stuff", things)
 

@@ -28,7 +28,8 @@ counts:
   bag: 3
   void: 3  # unlabelled clutter (GT class void)
 placement:
-  mode:  # wall: back against a wall; free: anywhere; table: at a table's side, else free
+  mode:  # wall: back against a wall; free: anywhere; table: at a table's side, else free;
+    #       beside: side by side with the last of its class, `gap` apart (touching at gap 0), else free
     door: wall
     window: wall
     bed: wall

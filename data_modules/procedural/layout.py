@@ -71,6 +71,7 @@ class _Placer:
         self.size, self.cfg, self.rng = size, cfg, rng
         self.footprints: list[np.ndarray] = []
         self.tables: list[tuple[np.ndarray, float, tuple[float, float]]] = []
+        self.last: dict[str, tuple[np.ndarray, float, tuple[float, float]]] = {}  # class -> centre, yaw, half
 
     def _fits(self, corners: np.ndarray) -> bool:
         x, y = corners[:, 0], corners[:, 1]
@@ -116,22 +117,31 @@ class _Placer:
         yaw = t_yaw + (0.0, np.pi / 2, np.pi, -np.pi / 2)[side] + np.pi
         return centre, yaw, _corners(centre, yaw, half)
 
+    def _beside(self, half: tuple[float, float], class_name: str):
+        """Side by side with the last object of the same class, facing the same way, `gap` apart
+        (0: touching); the first of a class is placed freely."""
+        if class_name not in self.last:
+            return None
+        centre, yaw, other = self.last[class_name]
+        side = 1.0 if self.rng.random() < 0.5 else -1.0
+        apart = other[0] + half[0] + self.cfg.gap + 1e-6  # a micron more, so rounding never reads as overlap
+        offset = yaw_matrix(yaw)[:2, :2] @ np.array([side * apart, 0.0])
+        return centre + offset, yaw, _corners(centre + offset, yaw, half)
+
     def place(self, model: ObjectModel, mode: str, keep_clear: float) -> tuple[np.ndarray, float]:
         strategies = {
-            "wall": [self._against_wall],
+            "wall": [lambda half: self._against_wall(half, keep_clear)],
             "free": [self._free],
-            "wall_or_free": [self._against_wall, self._free],
+            "wall_or_free": [lambda half: self._against_wall(half, keep_clear), self._free],
             "table": [self._at_table, self._free],
+            "beside": [lambda half: self._beside(half, model.class_name), self._free],
         }[mode]
         for strategy in strategies:
             for _ in range(self.cfg.max_tries):
-                found = (
-                    strategy(model.footprint, keep_clear)
-                    if strategy == self._against_wall
-                    else strategy(model.footprint)
-                )
+                found = strategy(model.footprint)
                 if found is not None and self._fits(found[2]):
                     self.footprints.append(found[2])
+                    self.last[model.class_name] = (found[0], found[1], model.footprint)
                     if model.class_name == "table":
                         self.tables.append((found[0], found[1], model.footprint))
                     return found[0], found[1]

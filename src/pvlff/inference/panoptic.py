@@ -22,18 +22,15 @@ def denoise_majority(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
     return (counts.argmax(1)[inst_idx] - 1).reshape(semantic.shape)
 
 
-def denoise_similarity(similarity: np.ndarray, instance: np.ndarray, allowed: np.ndarray | None = None) -> np.ndarray:
+def denoise_similarity(similarity: np.ndarray, instance: np.ndarray) -> np.ndarray:
     """Every element of an instance takes the prompt of highest mean similarity over the
-    instance, among the `allowed` prompts [P] bool (None: all). similarity [..., P], instance
-    [...]; returns prompt indices [...]."""
+    instance. similarity [..., P], instance [...]; returns prompt indices [...]."""
     sims = similarity.reshape(-1, similarity.shape[-1])
     if len(sims) == 0:
         return np.zeros(instance.shape, np.int64)
     _, inst_idx = np.unique(instance.reshape(-1), return_inverse=True)
     sums = np.zeros((inst_idx.max() + 1, sims.shape[1]))
     np.add.at(sums, inst_idx, sims)
-    if allowed is not None:
-        sums[:, ~allowed] = -np.inf
     return sums.argmax(1)[inst_idx].reshape(instance.shape)
 
 
@@ -75,9 +72,10 @@ def predict_labels(
 ) -> PanopticPrediction:
     """Similarity to the prompts [..., P] -> raw classes -> classes denoised inside `segments` [...]
     (`denoise`: majority, the vote of raw classes; similarity, the highest mean prompt similarity).
-    `scope` all: every element takes its instance's class (published); things: only elements of
-    a raw thing class (thing_mask [K] bool) vote and change, choosing among thing classes, while
-    stuff keeps its raw class, as panoptic fusion never splits stuff into instances."""
+    `scope` all: every element takes its instance's class (published); things: only elements of a
+    raw thing class (thing_mask [K] bool) take it, stuff keeps its raw class: a cluster that
+    straddles wall and floor cannot turn one into the other, while stray thing pixels on a
+    surface still join it (panoptic fusion never splits stuff into instances)."""
     if denoise not in ("majority", "similarity"):
         raise ValueError(f"denoise must be majority or similarity, got {denoise!r}")
     if scope not in DENOISE_SCOPES:
@@ -88,11 +86,10 @@ def predict_labels(
     semantic = class_ids[similarity.argmax(-1)]
     if segments is None:
         return PanopticPrediction(semantic, None, segments)
-    voters = np.ones(semantic.shape, bool) if scope == "all" else is_thing(semantic, thing_mask)
-    allowed = None if scope == "all" else thing_mask[class_ids]  # [P]
-    denoised = semantic.copy()
     if denoise == "majority":
-        denoised[voters] = denoise_majority(semantic[voters], segments[voters])
+        denoised = denoise_majority(semantic, segments)
     else:
-        denoised[voters] = class_ids[denoise_similarity(similarity[voters], segments[voters], allowed)]
+        denoised = class_ids[denoise_similarity(similarity, segments)]
+    if scope == "things":
+        denoised = np.where(is_thing(semantic, thing_mask), denoised, semantic)
     return PanopticPrediction(semantic, denoised, segments)
