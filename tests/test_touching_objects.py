@@ -40,9 +40,8 @@ def two_chairs(tmp_path_factory) -> tuple[Path, Path]:
     out = tmp_path_factory.mktemp("two_chairs")
     scene_dir = generate(compose_config("generate", [f"paths.output_root={out}", *TWO_CHAIRS]))
     cache = out / "cache"
-    precompute(
-        compose_config("precompute", [f"data.reader.path={scene_dir}", f"cache_root={cache}", *TEACHERS, "progress=false"])
-    )
+    teachers = [f"data.reader.path={scene_dir}", f"cache_root={cache}", *TEACHERS, "progress=false"]
+    precompute(compose_config("precompute", teachers))
     return scene_dir, cache
 
 
