@@ -87,6 +87,7 @@ def main() -> None:
                 things_gt=metrics["thing_instances"]["gt"],
                 seconds=round(time.perf_counter() - start, 1),
                 overrides=[*RUNGS[rung], *FUSIONS[fusion]],
+                per_class=metrics["per_class"],
             )
             rows[f"{rung}, {fusion}"] = row
     head = ["rung", "clusters", "things pred / GT", *COLUMNS, "s"]

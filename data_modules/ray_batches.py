@@ -75,6 +75,11 @@ class RayBatchSampler:
         self.scene, self.features, self.masks, self.settings = scene, features, masks, settings
         self.frames = np.asarray(frames)
         counts = masks.meta["masks_per_frame"] if masks is not None else [0] * scene.num_frames
+        if masks is not None and not any(counts[int(f)] for f in frames):
+            raise CacheError(
+                f"{masks.path}: no training frame has a mask, so the instance field has nothing to learn "
+                f"from; choose another teacher/instance, or train without it (model.instance_feature=false)"
+            )
         self.mask_offsets = np.concatenate([[0], np.cumsum(counts)])  # global mask id = offset[frame] + index
         self._exclusion_cache: dict[int, np.ndarray] = {}
 

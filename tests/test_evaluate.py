@@ -191,6 +191,23 @@ def test_a_checkpoint_of_another_scene_or_config_is_refused(run, tmp_path):
         evaluate(eval_config(tmp_path / "nowhere", tmp_path))
 
 
+def test_a_checkpoint_whose_instance_features_are_nan_is_refused_before_anything_is_written(run, tmp_path):
+    import shutil
+
+    import torch
+
+    bad = tmp_path / "bad"
+    shutil.copytree(run, bad)
+    ckpt = torch.load(bad / "checkpoints" / "last.ckpt", weights_only=False)
+    last = max(k for k in ckpt["state_dict"] if k.startswith("field.instance.") and k.endswith("bias"))
+    ckpt["state_dict"][last] = torch.full_like(ckpt["state_dict"][last], float("nan"))
+    torch.save(ckpt, bad / "checkpoints" / "nan.ckpt")
+    out = tmp_path / "eval"
+    with pytest.raises(ValueError, match=r"nan.ckpt: the rendered instance features F_I are NaN or inf at \d+ of"):
+        evaluate(eval_config(bad, out, ["checkpoint=nan.ckpt"]))
+    assert not (bad / "checkpoints" / "nan.clusters.npz").exists() and not list(out.glob("*"))
+
+
 def test_a_loaded_field_renders_through_its_occupancy_grid(run):
     import torch
 

@@ -120,6 +120,16 @@ def test_frames_without_masks_give_plain_rays(small_scene, caches):
     assert (batch["mask_id"] == -1).all() and len(batch["uv"]) == 3 * 6 * 16
 
 
+def test_a_mask_cache_without_a_single_mask_is_refused(small_scene, caches):
+    features, masks = caches
+    empty = copy.copy(masks)
+    empty.meta = {**masks.meta, "masks_per_frame": [0] * small_scene.num_frames}
+    with pytest.raises(CacheError, match=f"{masks.path}: no training frame has a mask"):
+        RayBatchSampler(
+            small_scene, features, empty, SETTINGS, small_scene.split["train"], scene_fingerprint(small_scene)
+        )
+
+
 def test_a_cache_of_another_scene_is_refused(small_scene, caches):
     features, masks = caches
     other = dataclasses.replace(small_scene, rgb=small_scene.rgb[::-1].copy())

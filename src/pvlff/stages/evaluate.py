@@ -126,6 +126,21 @@ def render_views(module: PanopticFieldModule, scene: Scene, frames: np.ndarray, 
     return views
 
 
+def check_finite(views: list[dict], checkpoint: Path) -> None:
+    """Refuse rendered features [H, W, C] that hold NaN or inf, before anything is clustered or
+    written: a field that diverged, or a damaged checkpoint."""
+    for key, what in (("instance", "instance features F_I"), ("similarity", "prompt similarities of F_S")):
+        if key not in views[0]:
+            continue
+        bad = sum(int((~np.isfinite(v[key])).any(-1).sum()) for v in views)
+        if bad:
+            total = sum(v[key].shape[0] * v[key].shape[1] for v in views)
+            raise ValueError(
+                f"{checkpoint}: the rendered {what} are NaN or inf at {bad} of {total} pixels "
+                f"(the field diverged, or the checkpoint is damaged); nothing was written"
+            )
+
+
 def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: int) -> InstanceClusters:
     """HDBSCAN clusters of a random subsample of unit features [N, D], reused from `path` when
     it holds clusters of the same checkpoint step and settings."""
@@ -198,6 +213,7 @@ def evaluate(cfg: DictConfig) -> dict:
     check_views_in_bounds(module, scene, frames)
     prompts = semantic_prompts(cfg, train_cfg, scene)
     views = render_views(module, scene, frames, prompts, cfg.chunk)
+    check_finite(views, caches["checkpoint"])
     gt = (scene.semantic[frames], scene.instance[frames])
     scoring = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
 
