@@ -79,6 +79,8 @@ def test_metrics_json_has_every_key_for_views_points_and_the_baseline(evaluated,
         assert f"| {name} |" in per_class
     things = {names[c] for c in small_scene.classes.thing_ids} & evaluated
     assert things and all("mcov" in saved["per_class"][t] for t in things)
+    assert all({"iou", "iou_denoised"} <= set(saved["per_class"][c]) for c in evaluated)
+    assert "| IoU | IoU* |" in per_class
     assert saved["thing_instances"]["gt"] == len(
         {(s, i) for s, i in zip(small_scene.semantic[small_scene.split["test"]].ravel(),
                                 small_scene.instance[small_scene.split["test"]].ravel(), strict=True)

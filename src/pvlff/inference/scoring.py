@@ -44,7 +44,7 @@ def score(
     raw or denoised classes (`panoptic_classes`) fused with the instances, without and with the
     `min_class_fraction` filter, over things and stuff apart too; mIoU and mAcc raw and denoised;
     mCov and mWCov. None where the prediction lacks what a key needs. Where the error is:
-    `per_class` (by class name: PQ, SQ, RQ, TP, FP, FN, raw IoU, mCov of things) and
+    `per_class` (by class name: PQ, SQ, RQ, TP, FP, FN, raw and denoised IoU, mCov of things) and
     `thing_instances` (predicted and GT thing segments, on pixels with a GT label)."""
     if panoptic_classes not in ("raw", "denoised"):
         raise ValueError(f"panoptic_classes must be raw or denoised, got {panoptic_classes!r}")
@@ -59,6 +59,8 @@ def score(
     if pred.denoised is not None:
         den = semantic_scores(pred.denoised, gt_semantic, n, void)
         out["miou_denoised"], out["macc_denoised"] = den["miou"], den["macc"]
+        for c in np.flatnonzero(~np.isnan(den["iou"])):
+            per_class.setdefault(int(c), {})["iou_denoised"] = 100 * float(den["iou"][c])
         chosen = pred.semantic if panoptic_classes == "raw" else pred.denoised
         args = (chosen, fuse(chosen, pred.segments, classes.thing_mask), gt_semantic, gt_instance, classes.thing_ids)
         pq = scene_panoptic_quality(*args, void)

@@ -18,7 +18,7 @@ COLUMNS = (
 )
 ROWS = ((None, "3D field, rendered views"), ("points", "3D field, scene points"), ("baseline_2d", "2D teachers alone"))
 CLASS_COLUMNS = (("pq", "PQ"), ("sq", "SQ"), ("rq", "RQ"), ("tp", "TP"), ("fp", "FP"), ("fn", "FN"), ("iou", "IoU"),
-                 ("mcov", "mCov"))  # fmt: skip
+                 ("iou_denoised", "IoU*"), ("mcov", "mCov"))  # fmt: skip
 
 
 def _cell(value) -> str:
@@ -40,7 +40,7 @@ def metrics_table(metrics: dict) -> str:
 
 def per_class_table(scores: dict) -> str:
     """One row per class of one prediction's `per_class` scores (PQ^scene's per class terms, the
-    raw IoU and, for things, mCov), and the thing segments predicted against the GT's."""
+    raw and denoised IoU and, for things, mCov), and the thing segments predicted against the GT's."""
     lines = ["| class | " + " | ".join(t for _, t in CLASS_COLUMNS) + " |", "|---" * (len(CLASS_COLUMNS) + 1) + "|"]
     for name, values in scores.get("per_class", {}).items():
         lines.append(f"| {name} | " + " | ".join(_cell(values.get(k)) for k, _ in CLASS_COLUMNS) + " |")
