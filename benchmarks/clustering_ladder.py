@@ -3,7 +3,7 @@ once, then clustered under each HDBSCAN setting in turn and scored under each wa
 classes with the instances (nothing retrained), to see what the clustering and the fusion alone
 cost or gain.
 
-Each rung and each fusion is a list of pvlff-eval overrides; rung 0 is the default clustering.
+Each rung and each fusion is a list of pvlff-eval overrides.
 Columns: the clusters found, predicted and GT thing instances, mCov, mWCov, PQ^scene (things,
 stuff), mIoU, mIoU* (denoised) and the seconds the clustering and scoring took.
 
@@ -26,14 +26,21 @@ from pvlff.config import config_dir
 from pvlff.inference.scoring import score
 from pvlff.stages.evaluate import load_field, render_views, segment_views, semantic_prompts
 
-RUNGS = {
-    "default (leaf, min_samples 10, 20k)": [],
-    "100k pixels": ["instances.sample=100000"],
-    "min_samples 100": ["instances.min_samples=100"],
-    "published (eom, min_samples 100, 20k)": ["instances.selection=eom", "instances.min_samples=100"],
-    "published, 100k pixels": ["instances.selection=eom", "instances.min_samples=100", "instances.sample=100000"],
-    "min_cluster_size 30": ["instances.min_cluster_size=30"],
-    "200k pixels": ["instances.sample=200000"],
+TWENTY_K = [  # the clustering until issue 15
+    "instances.sample=20000",
+    "instances.selection=leaf",
+    "instances.min_samples=10",
+    "instances.min_cluster_size=100",
+]
+PUBLISHED = ["instances.selection=eom", "instances.min_samples=100"]
+RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
+    "leaf, min_samples 10, 20k pixels": TWENTY_K,
+    "100k pixels": [*TWENTY_K, "instances.sample=100000"],
+    "min_samples 100": [*TWENTY_K, "instances.min_samples=100"],
+    "published (eom, min_samples 100, 20k)": [*TWENTY_K, *PUBLISHED],
+    "published, 100k pixels": [*TWENTY_K, *PUBLISHED, "instances.sample=100000"],
+    "min_cluster_size 30": [*TWENTY_K, "instances.min_cluster_size=30"],
+    "200k pixels": [*TWENTY_K, "instances.sample=200000"],
 }
 FUSIONS = {  # the classes fused with the instances for PQ, and how they are denoised
     "raw": ["panoptic_classes=raw", "denoise=majority", "denoise_scope=all"],

@@ -18,15 +18,15 @@ prompts:
   file: null
   words: []  # for source=list, e.g. prompts.words='[sofa,couch,"a place to sleep"]'
 instances:
-  sample: 20000  # rendered F_I pixels clustered (the paper: 200,000 at 1/4 resolution); HDBSCAN time grows faster than linearly (benchmarks/RESULTS.md)
+  sample: 100000  # rendered F_I pixels clustered (the paper: 200,000 at 1/4 resolution); 20,000 leave small objects too few to form a cluster (benchmarks/RESULTS.md)
   min_cluster_size: 100  # as published
   min_samples: 10  # below min_cluster_size: faster, and more points kept out of noise
   selection: leaf  # HDBSCAN's cluster selection: leaf (the finest clusters) or eom (the library's default, as published)
   level: 0  # 0: the finest instances (the leaves, as evaluated); higher: coarser, up the cluster tree
   refit: false  # true: cluster again even if clusters of this checkpoint and settings are saved
 denoise: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)
-denoise_scope: all  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
-panoptic_classes: raw  # the classes fused with the instances for PQ: raw or denoised
+denoise_scope: things  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
+panoptic_classes: denoised  # the classes fused with the instances for PQ: raw (one instance of several raw classes splits into several segments) or denoised
 min_class_fraction: 0.005  # the Panoptic Lifting filter, for pq_scene_filtered
 points: true  # also query the field at the scene's labelled points (3D metrics, PLY export)
 panels: true  # a PNG panel per view and the hierarchy figure

@@ -5,7 +5,7 @@ defaults:
   - data: builtin
   - classes: panoptic21  # the target class set of real datasets' readers
   - teacher/vl: simulated_lseg
-  - teacher/instance: multiscale
+  - teacher/instance: simulated_sam  # the SAM stand-in (scenes with GT); multiscale needs none, sam is the real one
   - _self_
 
 task_name: precompute

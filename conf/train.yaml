@@ -5,8 +5,9 @@ defaults:
   - data: builtin
   - classes: panoptic21  # the target class set of real datasets' readers
   - teacher/vl: simulated_lseg
-  - teacher/instance: multiscale
+  - teacher/instance: simulated_sam  # the SAM stand-in (scenes with GT); multiscale needs none, sam is the real one
   - model: pvlff
+  - instance_training: published  # or pvlff: this project's (builtin_cpu)
   - trainer: default
   - callbacks: default
   - logger: csv  # several at once: logger=[csv,tensorboard,wandb]

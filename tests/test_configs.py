@@ -95,3 +95,19 @@ def test_paper_settings_decode_semantics_per_sample_and_the_cpu_default_defers()
         == "per_sample"
     )
     assert compose_config("train", ["experiment=builtin_cpu"]).model.semantic_rendering == "deferred"
+
+
+def _instance_training(cfg) -> tuple:
+    m, rays = cfg.model, cfg.data.rays
+    return m.instance_density_gradient, m.losses.contrastive_anchors_only, rays.mask_choice, rays.negatives
+
+
+@pytest.mark.parametrize("row", sorted(p.stem for p in (config_dir() / "ablation").glob("*.yaml")))
+def test_table_iii_rows_and_paper_experiments_train_instances_as_published(row, tmp_path):
+    published = _instance_training(compose_config("train", ["instance_training=published"]))
+    assert published == (True, True, "area", "outside")
+    assert _instance_training(compose_config("train", ["experiment=builtin_cpu", f"ablation={row}"])) == published
+    paper = compose_config("train", ["experiment=paper_replica", f"data.root={tmp_path}"])
+    assert _instance_training(paper) == published
+    # the built-in demo goes beyond the paper
+    assert _instance_training(compose_config("train", ["experiment=builtin_cpu"])) != published

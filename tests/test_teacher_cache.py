@@ -53,7 +53,8 @@ def test_cached_outputs_equal_the_teachers_own(entries, small_scene_dir, small_s
     root, found = entries
     cfg = _cfg(small_scene_dir, root)
     lseg, seg = instantiate(cfg.teacher.vl), instantiate(cfg.teacher.instance)
-    lseg.prepare(small_scene)
+    for teacher in (lseg, seg):  # the default stand-ins read the ground truth
+        teacher.prepare(small_scene)
     np.testing.assert_allclose(
         FeatureCache(found["vl"]).frame(4), lseg(small_scene.frame(4)).astype(np.float16), rtol=0, atol=0
     )
@@ -141,6 +142,7 @@ def test_precompute_survives_a_kill_and_resumes(small_scene_dir, small_scene, tm
         f"data.reader.path={small_scene_dir}",
         f"cache_root={tmp_path}",
         "~teacher/vl",
+        "teacher/instance=multiscale",  # the double is a slow multiscale segmenter
         "teacher.instance._target_=teacher_doubles.SlowSegmenter",
         "+teacher.instance.delay=0.25",
         "progress=false",
@@ -168,6 +170,6 @@ def test_precompute_survives_a_kill_and_resumes(small_scene_dir, small_scene, tm
     assert result.returncode == 0, result.stdout + result.stderr
     assert f"resuming, {done_before} of {small_scene.num_frames} frames already done" in result.stdout
     masks = MaskCache(entry)
-    seg = instantiate(compose_config("precompute", []).teacher.instance)
+    seg = instantiate(compose_config("precompute", ["teacher/instance=multiscale"]).teacher.instance)
     for i in range(small_scene.num_frames):
         np.testing.assert_array_equal(masks.frame(i), seg(small_scene.frame(i)))

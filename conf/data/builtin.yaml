@@ -7,7 +7,6 @@ rays:  # per step: images x groups x group size rays (the published 4 x 32 x 16 
   images_per_step: 4
   groups_per_image: 32
   group_size: 16  # anchor, positive, 14 negatives
-  mask_choice: area  # a mask's chance follows its area (published), or uniform
-  negatives: outside  # outside the chosen mask (published), or outside_containing: outside its containing masks too
+  # mask_choice and negatives: conf/instance_training/
   containment: 0.95  # a mask contains another that lies this much inside it (outside_containing)
 num_workers: 0

@@ -5,6 +5,7 @@
 defaults:
   - override /model/hhe@model.hhe_1: builtin_cpu
   - override /model/hhe@model.hhe_2: builtin_cpu  # instance features need no texture detail either
+  - override /instance_training: pvlff
 
 data:
   rays:

@@ -20,9 +20,6 @@ color_mlp: {width: 128, hidden_layers: 2}
 semantic_mlp: {width: 512, hidden_layers: 2}
 instance_mlp: {width: 128, hidden_layers: 2}
 semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
-# true: the contrastive loss also moves the density through the rendering weights (the plain
-# composite); false: its gradient stops at the weights, so F_I learns on the geometry as it is
-instance_density_gradient: true
 background: 1.0  # white, as published
 sampling:
   min_near: 0.05
@@ -49,9 +46,6 @@ losses:
   min_depth: 0.01
   temperature: 0.1
   group_size: ${data.rays.group_size}
-  # true: positives and negatives are detached, so only 1 ray in group_size learns F_I
-  # (published); false: the positive is pulled and the negatives pushed as well
-  contrastive_anchors_only: true
 slow_center:
   enabled: true
   weight: 0.5
