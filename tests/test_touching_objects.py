@@ -70,6 +70,7 @@ def test_the_instance_field_keeps_two_touching_chairs_apart(two_chairs, tmp_path
             f"callbacks.panel.dirpath={run}/panels",
             *TEACHERS,
             *TINY,
+            "instance_training=pvlff",
             "trainer.max_steps=400",
         ],
     )
