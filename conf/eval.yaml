@@ -25,7 +25,7 @@ instances:
   level: 0  # 0: the finest instances (the leaves, as evaluated); higher: coarser, up the cluster tree
   refit: false  # true: cluster again even if clusters of this checkpoint and settings are saved
 denoise: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)
-denoise_scope: things  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
+denoise_scope: all  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
 panoptic_classes: denoised  # the classes fused with the instances for PQ: raw (one instance of several raw classes splits into several segments) or denoised
 min_class_fraction: 0.005  # the Panoptic Lifting filter, for pq_scene_filtered
 points: true  # also query the field at the scene's labelled points (3D metrics, PLY export)

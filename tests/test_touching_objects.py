@@ -23,12 +23,12 @@ TWO_CHAIRS = [
     "scene.placement.gap=0",  # the two chairs touch
     "scene.room.size=[3.5,3.0,2.5]",
     "scene.num_views=24",
-    "scene.image.width=64",
-    "scene.image.height=48",
+    "scene.image.width=80",
+    "scene.image.height=60",
     "scene.trajectory.min_visible_objects=2",
     "scene.trajectory.check_downscale=1",
     "scene.trajectory.views_per_segment=4",
-    "scene.trajectory.view_distance=[1.0,1.8]",
+    "scene.trajectory.view_distance=[0.8,1.4]",
     "progress=false",
     "contact_sheet_views=1",
 ]
@@ -83,7 +83,7 @@ def test_the_instance_field_keeps_two_touching_chairs_apart(two_chairs, tmp_path
             [
                 f"run_dir={run}",
                 f"output_dir={tmp_path / 'eval'}",
-                "instances.min_cluster_size=20",
+                "instances.min_cluster_size=50",
                 "points=false",
                 "panels=false",
             ],
