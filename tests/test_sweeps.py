@@ -99,9 +99,12 @@ def wandb_records(path: Path) -> tuple[dict, set[str]]:
     for raw in records:
         record = wandb_internal_pb2.Record()
         record.ParseFromString(raw)
-        if record.WhichOneof("record_type") == "config":
-            config.update({item.key: json.loads(item.value_json) for item in record.config.update})
-        if record.WhichOneof("record_type") == "history":
+        kind = record.WhichOneof("record_type")
+        # the config comes in config records, or inside the run record when wandb starts the run
+        # with it already set (which of the two depends on timing)
+        items = record.config.update if kind == "config" else record.run.config.update if kind == "run" else []
+        config.update({item.key: json.loads(item.value_json) for item in items})
+        if kind == "history":
             history.update(item.key or "/".join(item.nested_key) for item in record.history.item)
     return config, history
 
