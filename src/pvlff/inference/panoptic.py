@@ -14,8 +14,6 @@ def denoise_majority(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
     """Every element of an instance takes the instance's most frequent class (over all views).
     semantic, instance: int arrays of one shape; classes >= -1 (-1 kept as a class)."""
     sem, inst = semantic.reshape(-1) + 1, instance.reshape(-1)
-    if len(sem) == 0:
-        return semantic.copy()
     _, inst_idx = np.unique(inst, return_inverse=True)
     counts = np.zeros((inst_idx.max() + 1, sem.max() + 1), np.int64)
     np.add.at(counts, (inst_idx, sem), 1)
@@ -26,8 +24,6 @@ def denoise_similarity(similarity: np.ndarray, instance: np.ndarray) -> np.ndarr
     """Every element of an instance takes the prompt of highest mean similarity over the
     instance. similarity [..., P], instance [...]; returns prompt indices [...]."""
     sims = similarity.reshape(-1, similarity.shape[-1])
-    if len(sims) == 0:
-        return np.zeros(instance.shape, np.int64)
     _, inst_idx = np.unique(instance.reshape(-1), return_inverse=True)
     sums = np.zeros((inst_idx.max() + 1, sims.shape[1]))
     np.add.at(sums, inst_idx, sims)
