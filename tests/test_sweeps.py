@@ -100,8 +100,8 @@ def wandb_records(path: Path) -> tuple[dict, set[str]]:
         record = wandb_internal_pb2.Record()
         record.ParseFromString(raw)
         kind = record.WhichOneof("record_type")
-        # the config comes in config records, or inside the run record when wandb starts the run
-        # with it already set (which of the two depends on timing)
+        # the config comes in config records, and may come inside the run record when wandb starts
+        # the run with it already set
         items = record.config.update if kind == "config" else record.run.config.update if kind == "run" else []
         config.update({item.key: json.loads(item.value_json) for item in items})
         if kind == "history":
