@@ -6,7 +6,14 @@ import numpy as np
 import pytest
 
 from pvlff.inference.clustering import InstanceClusters, fit_clusters
-from pvlff.inference.panoptic import denoise_majority, denoise_similarity, fuse, predict_labels
+from pvlff.inference.panoptic import (
+    Denoising,
+    denoise_majority,
+    denoise_similarity,
+    fuse,
+    majority_share,
+    predict_labels,
+)
 from pvlff.inference.prompts import Prompts
 
 
@@ -80,14 +87,38 @@ def test_thing_scope_denoises_thing_pixels_and_leaves_stuff_alone():
     raw_prompt = np.array([0, 0, 2, 2, 2, 3, 1, 1, 1, 1, 2])
     similarity = np.eye(4)[raw_prompt] * 0.5 + 0.1
     segments = np.array([7, 7, 7, 7, 7, 7, 8, 8, 8, 8, 8])
-    every = predict_labels(prompts, similarity, segments, "majority", 0, "all", things)
+    every = predict_labels(prompts, similarity, segments, Denoising("majority", "all", 0.0), 0, things)
     np.testing.assert_array_equal(every.semantic, [1, 1, 3, 3, 3, 4, 2, 2, 2, 2, 3])
     np.testing.assert_array_equal(every.denoised, [3, 3, 3, 3, 3, 3, 2, 2, 2, 2, 2])  # the wall became chair
     for method in ("majority", "similarity"):  # scope things: the wall stays wall, the stray pixel floor
-        guarded = predict_labels(prompts, similarity, segments, method, 0, "things", things)
+        guarded = predict_labels(prompts, similarity, segments, Denoising(method, "things", 0.0), 0, things)
         np.testing.assert_array_equal(guarded.denoised, [1, 1, 3, 3, 3, 3, 2, 2, 2, 2, 2], err_msg=method)
     with pytest.raises(ValueError, match="denoise_scope"):
-        predict_labels(prompts, similarity, segments, "majority", 0, "stuff", things)
+        Denoising("majority", "stuff", 0.0)
+    with pytest.raises(ValueError, match="denoise must be"):
+        Denoising("vote", "all", 0.0)
+
+
+def test_an_instance_that_straddles_objects_keeps_its_raw_classes():
+    prompts = Prompts(["wall", "floor", "chair", "bed"], np.array([1, 2, 3, 4]), np.eye(4, dtype=np.float32))
+    things = np.array([False, False, False, True, True])
+    # instance 7: a chair (3 pixels) merged with a bed (2 pixels), majority share 0.6;
+    # instance 8: floor (4 pixels) and one stray chair pixel, majority share 0.8
+    raw_prompt = np.array([2, 2, 2, 3, 3, 1, 1, 1, 1, 2])
+    similarity = np.eye(4)[raw_prompt] * 0.5 + 0.1
+    segments = np.array([7, 7, 7, 7, 7, 8, 8, 8, 8, 8])
+    np.testing.assert_allclose(
+        majority_share(np.array([1, 3, 3, 3, 4, 4]), np.array([5, 9, 9, 9, 9, 9])), [1.0] + [0.6] * 5
+    )
+    for share, expected in (
+        (0.0, [3, 3, 3, 3, 3, 2, 2, 2, 2, 2]),  # every instance votes: the bed became chair
+        (0.7, [3, 3, 3, 4, 4, 2, 2, 2, 2, 2]),  # the straddling instance keeps its raw classes
+        (0.9, [3, 3, 3, 4, 4, 2, 2, 2, 2, 3]),  # neither votes: the raw classes
+    ):
+        pred = predict_labels(prompts, similarity, segments, Denoising("majority", "all", share), 0, things)
+        np.testing.assert_array_equal(pred.denoised, expected, err_msg=str(share))
+    with pytest.raises(ValueError, match="min_share"):
+        Denoising("majority", "all", 1.5)
 
 
 def test_fusion_keeps_instances_on_things_only():

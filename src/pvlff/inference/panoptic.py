@@ -10,14 +10,28 @@ import numpy as np
 from pvlff.inference.prompts import Prompts
 
 
+def class_counts(semantic: np.ndarray, instance: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Elements of each class in each instance [I, K+1] (column c: class c-1) and the row of
+    every element [N]. semantic, instance: int arrays of one shape; classes >= -1."""
+    sem = semantic.reshape(-1) + 1
+    _, inst_idx = np.unique(instance.reshape(-1), return_inverse=True)
+    counts = np.zeros((inst_idx.max() + 1, sem.max() + 1), np.int64)
+    np.add.at(counts, (inst_idx, sem), 1)
+    return counts, inst_idx
+
+
 def denoise_majority(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
     """Every element of an instance takes the instance's most frequent class (over all views).
     semantic, instance: int arrays of one shape; classes >= -1 (-1 kept as a class)."""
-    sem, inst = semantic.reshape(-1) + 1, instance.reshape(-1)
-    _, inst_idx = np.unique(inst, return_inverse=True)
-    counts = np.zeros((inst_idx.max() + 1, sem.max() + 1), np.int64)
-    np.add.at(counts, (inst_idx, sem), 1)
+    counts, inst_idx = class_counts(semantic, instance)
     return (counts.argmax(1)[inst_idx] - 1).reshape(semantic.shape)
+
+
+def majority_share(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
+    """The share of its instance's elements that hold the instance's most frequent class, for
+    every element. semantic, instance: int arrays of one shape; returns floats of that shape."""
+    counts, inst_idx = class_counts(semantic, instance)
+    return (counts.max(1) / counts.sum(1))[inst_idx].reshape(semantic.shape)
 
 
 def denoise_similarity(similarity: np.ndarray, instance: np.ndarray) -> np.ndarray:
@@ -57,35 +71,52 @@ class PanopticPrediction:
 DENOISE_SCOPES = ("all", "things")
 
 
+@dataclass(frozen=True)
+class Denoising:
+    """How classes are denoised inside instances. method: majority (the vote of raw classes) or
+    similarity (the prompt of highest mean similarity). scope: all, every element takes its
+    instance's class (published); things, only elements of a raw thing class take it and stuff
+    keeps its raw class (a cluster that straddles wall and floor cannot turn one into the other,
+    while stray thing pixels on a surface still join it). min_share: an instance whose most
+    frequent raw class holds less than this share of its elements keeps its raw classes: such a
+    cluster straddles objects, and a vote would hand the minority's pixels to the majority
+    (0: every instance votes, as published)."""
+
+    method: str
+    scope: str
+    min_share: float
+
+    def __post_init__(self):
+        if self.method not in ("majority", "similarity"):
+            raise ValueError(f"denoise must be majority or similarity, got {self.method!r}")
+        if self.scope not in DENOISE_SCOPES:
+            raise ValueError(f"denoise_scope must be one of {DENOISE_SCOPES}, got {self.scope!r}")
+        if not 0.0 <= self.min_share <= 1.0:
+            raise ValueError(f"denoise_min_share must lie in [0, 1], got {self.min_share}")
+
+
 def predict_labels(
     prompts: Prompts | None,
     similarity: np.ndarray | None,
     segments: np.ndarray | None,
-    denoise: str,
+    denoising: Denoising,
     void_id: int,
-    scope: str,
     thing_mask: np.ndarray,
 ) -> PanopticPrediction:
     """Similarity to the prompts [..., P] -> raw classes -> classes denoised inside `segments` [...]
-    (`denoise`: majority, the vote of raw classes; similarity, the highest mean prompt similarity).
-    `scope` all: every element takes its instance's class (published); things: only elements of a
-    raw thing class (thing_mask [K] bool) take it, stuff keeps its raw class: a cluster that
-    straddles wall and floor cannot turn one into the other, while stray thing pixels on a
-    surface still join it (panoptic fusion never splits stuff into instances)."""
-    if denoise not in ("majority", "similarity"):
-        raise ValueError(f"denoise must be majority or similarity, got {denoise!r}")
-    if scope not in DENOISE_SCOPES:
-        raise ValueError(f"denoise_scope must be one of {DENOISE_SCOPES}, got {scope!r}")
+    as `denoising` says; thing_mask [K] bool over class ids."""
     if prompts is None or similarity is None:
         return PanopticPrediction(None, None, segments)
     class_ids = np.where(prompts.class_ids < 0, void_id, prompts.class_ids)  # [P]
     semantic = class_ids[similarity.argmax(-1)]
     if segments is None:
         return PanopticPrediction(semantic, None, segments)
-    if denoise == "majority":
+    if denoising.method == "majority":
         denoised = denoise_majority(semantic, segments)
     else:
         denoised = class_ids[denoise_similarity(similarity, segments)]
-    if scope == "things":
+    if denoising.scope == "things":
         denoised = np.where(is_thing(semantic, thing_mask), denoised, semantic)
+    if denoising.min_share > 0:
+        denoised = np.where(majority_share(semantic, segments) < denoising.min_share, semantic, denoised)
     return PanopticPrediction(semantic, denoised, segments)

@@ -21,7 +21,7 @@ from data_modules.ply import write_ply
 from data_modules.scene import Scene
 from data_modules.teacher_cache import scene_fingerprint
 from pvlff.inference.clustering import InstanceClusters, fit_clusters
-from pvlff.inference.panoptic import PanopticPrediction, fuse, predict_labels
+from pvlff.inference.panoptic import Denoising, PanopticPrediction, fuse, predict_labels
 from pvlff.inference.prompts import Prompts, encode_prompts, prompt_words
 from pvlff.inference.scoring import score
 from pvlff.inference.teacher_baseline import teacher_prediction
@@ -174,9 +174,8 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
 
 def labels(cfg: DictConfig, prompts: Prompts | None, similarity, segments, classes: ClassSet) -> PanopticPrediction:
     """`predict_labels` with the evaluation's denoising settings."""
-    return predict_labels(
-        prompts, similarity, segments, cfg.denoise, classes.void_id, cfg.denoise_scope, classes.thing_mask
-    )
+    denoising = Denoising(cfg.denoise, cfg.denoise_scope, cfg.denoise_min_share)
+    return predict_labels(prompts, similarity, segments, denoising, classes.void_id, classes.thing_mask)
 
 
 def segment_views(
@@ -241,6 +240,7 @@ def evaluate(cfg: DictConfig) -> dict:
         else 0,  # at the level used
         "denoise": cfg.denoise,
         "denoise_scope": cfg.denoise_scope,
+        "denoise_min_share": cfg.denoise_min_share,
         "panoptic_classes": cfg.panoptic_classes,
         "min_class_fraction": cfg.min_class_fraction,
         "train_overrides": train_overrides(run),
