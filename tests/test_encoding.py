@@ -8,6 +8,9 @@ import math
 import pytest
 import torch
 
+from conftest import compose_config
+from pvlff.config import config_dir
+from pvlff.model import native
 from pvlff.model.encoding import FrequencyEncoding, HashGridEncoding, HybridHashEncoding, level_scales
 
 
@@ -104,8 +107,52 @@ def test_hybrid_encoding_width_is_reported():
 
 
 def test_an_unknown_backend_is_refused():
-    with pytest.raises(ValueError, match="torch or tcnn"):
+    with pytest.raises(ValueError, match="backend must be one of"):
         HashGridEncoding(4, 2, 10, 4, 32, 1e-2, "cuda")
+
+
+def _hhe_layouts() -> list:
+    """(name, levels, features, log2 table size, base resolution) of every grid in conf/model/hhe."""
+    out = []
+    for path in sorted((config_dir() / "model" / "hhe").glob("*.yaml")):
+        g = compose_config("train", [f"model/hhe@model.hhe_1={path.stem}"]).model.hhe_1.grid
+        out.append((path.stem, g.levels, g.features_per_level, g.log2_table_size, g.base_resolution))
+    return out
+
+
+@pytest.mark.parametrize("layout", _hhe_layouts(), ids=lambda layout: layout[0])
+@pytest.mark.parametrize("finest", [256, 2048])  # a room's finest grids, coarse and fine
+def test_the_compiled_grid_matches_the_torch_path_on_every_configured_layout(layout, finest):
+    _, levels, features, log2_table, base = layout
+    torch.manual_seed(0)
+    enc = HashGridEncoding(levels, features, log2_table, base, finest, init_scale=0.5, backend="cpp")
+    assert 0 < enc.dense_levels < levels  # both dense and hashed levels are exercised
+    x = torch.cat([torch.rand(5000, 3), torch.tensor([[0.0, 0.0, 0.0], [1.0, 1.0, 1.0], [-0.2, 0.5, 1.3]])])
+    upstream = torch.randn(len(x), enc.out_dim)
+    results = []
+    for encode in (enc, enc.reference):
+        enc.table.grad = None
+        out = encode(x)
+        (out * upstream).sum().backward()
+        results.append((out.detach(), enc.table.grad.clone()))
+    (fast, fast_grad), (ref, ref_grad) = results
+    torch.testing.assert_close(fast, ref, atol=1e-6, rtol=1e-5)  # same cells, weights and rows
+    torch.testing.assert_close(fast_grad, ref_grad, atol=1e-5, rtol=1e-4)  # sums in another order
+    assert fast_grad.abs().sum() > 0
+
+
+def test_auto_falls_back_to_torch_with_a_warning_and_cpp_says_what_is_missing(monkeypatch):
+    native.hash_grid_kernels.cache_clear()
+    monkeypatch.setattr(native.shutil, "which", lambda tool: None if tool == "ninja" else "/usr/bin/" + tool)
+    try:
+        with pytest.raises(native.NativeBuildError, match="'ninja' was not found"):
+            HashGridEncoding(4, 2, 10, 4, 32, 1e-2, "cpp")
+        with pytest.warns(UserWarning, match="slower torch path"):
+            enc = HashGridEncoding(4, 2, 10, 4, 32, 1e-2, "auto")
+        x = torch.rand(10, 3)
+        torch.testing.assert_close(enc(x), enc.reference(x))
+    finally:
+        native.hash_grid_kernels.cache_clear()
 
 
 def _tcnn_importable() -> bool:

@@ -1,20 +1,27 @@
 """Encodings of 3D points normalised to [0, 1]^3: a multiresolution hash grid, a low-frequency
 positional encoding, and their concatenation (the paper's hybrid hash encoding, HHE).
 
-The hash grid is written for CPU speed: one table for all levels (level-major, each level at
-its own offset), all corner indices and trilinear weights computed in one vectorised pass,
-one gather, and a hand-written backward that accumulates gradients with weighted bincounts
-instead of autograd's per-corner gathers. Corner-major [8, L, P] layouts keep every elementwise
-op on long contiguous rows (broadcasting over trailing size-2 axes was 3x slower here).
-Gradients flow to the table, not to the input points (poses are not optimised).
+The hash grid has three implementations of one function on one table (level-major, each level
+at its own offset): a compiled CPU kernel (csrc/hash_grid.cpp, the fastest on CPU), tiny-cuda-nn
+for CUDA inputs, and the pure-torch reference, which runs anywhere. The torch path computes all
+corner indices and trilinear weights in one vectorised pass, one gather, and a hand-written
+backward that accumulates gradients with weighted bincounts instead of autograd's per-corner
+gathers; corner-major [8, L, P] layouts keep every elementwise op on long contiguous rows
+(broadcasting over trailing size-2 axes was 3x slower here). Gradients flow to the table, not
+to the input points (poses are not optimised).
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 
 import torch
 from torch import nn
+
+from pvlff.model.native import NativeBuildError, hash_grid_kernels
+
+BACKENDS = ("auto", "torch", "cpp", "tcnn")
 
 _PRIMES = (1, 2654435761, 805459861)
 
@@ -56,6 +63,23 @@ class _GatherInterpolate(torch.autograd.Function):
         # one weighted bincount per feature beats scatter_add_ and index_add_ on two cores (benchmarks/)
         columns = [torch.bincount(rows, weights=grad[:, f], minlength=ctx.table_rows) for f in range(grad.shape[1])]
         return torch.stack(columns, dim=1), None, None
+
+
+class _CompiledGrid(torch.autograd.Function):
+    """The compiled CPU kernel: points [P, 3] -> [P, L * F]; the backward recomputes corners
+    from the points instead of saving [8, L, P] indices and weights."""
+
+    @staticmethod
+    def forward(ctx, table: torch.Tensor, x: torch.Tensor, grid: HashGridEncoding) -> torch.Tensor:
+        ctx.save_for_backward(x)
+        ctx.grid, ctx.table_rows = grid, table.shape[0]
+        return hash_grid_kernels().forward(x, table, *grid.kernel_layout())
+
+    @staticmethod
+    def backward(ctx, grad_out: torch.Tensor):
+        (x,) = ctx.saved_tensors
+        grad = hash_grid_kernels().backward(grad_out, x, ctx.table_rows, *ctx.grid.kernel_layout())
+        return grad, None, None
 
 
 def _outer(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, op) -> torch.Tensor:
@@ -124,6 +148,11 @@ class HashGridEncoding(nn.Module):
     backend="tcnn", CUDA inputs go through tiny-cuda-nn (the same function) and CPU inputs here. Indices and
     trilinear weights are built per axis and combined by broadcasting (no [P, L, 8, 3] tensor),
     in int32 arithmetic (hash products wrap as in instant-ngp's uint32; only the low bits are kept).
+
+    backend: cpp runs CPU inputs through the compiled kernel (an error where it cannot be built),
+    tcnn runs CUDA inputs through tiny-cuda-nn (an error where it is not installed), torch runs
+    everything on the reference path; auto takes the fastest that works here (cpp on CPU, tcnn
+    on CUDA), warning once where it falls back to torch.
     """
 
     def __init__(
@@ -137,8 +166,8 @@ class HashGridEncoding(nn.Module):
         backend: str,
     ):
         super().__init__()
-        if backend not in ("torch", "tcnn"):
-            raise ValueError(f"hash grid backend must be torch or tcnn, got {backend!r}")
+        if backend not in BACKENDS:
+            raise ValueError(f"hash grid backend must be one of {BACKENDS}, got {backend!r}")
         scales = level_scales(levels, base_resolution, finest_resolution)
         # tiny-cuda-nn's grid: level l has ceil(scale) + 1 vertices a side, dense while they fit the
         # table (rows padded to a multiple of 8), hashed beyond
@@ -165,7 +194,14 @@ class HashGridEncoding(nn.Module):
         self.table = nn.Parameter(torch.empty(sum(sizes), features_per_level).uniform_(-init_scale, init_scale))
         self.levels, self.features_per_level = levels, features_per_level
         self.backend = backend
-        self._tcnn = TcnnGrid(self, base_resolution, log2_table_size, finest_resolution) if backend == "tcnn" else None
+        self._compiled = backend in ("cpp", "auto") and _compiled_kernels_available(backend == "cpp")
+        self._tcnn = None
+        if backend in ("tcnn", "auto"):
+            try:
+                self._tcnn = TcnnGrid(self, base_resolution, log2_table_size, finest_resolution)
+            except ImportError:
+                if backend == "tcnn":
+                    raise
 
     @property
     def out_dim(self) -> int:
@@ -191,12 +227,36 @@ class HashGridEncoding(nn.Module):
         idx = torch.cat([dense, hashed & self.hash_mask], dim=1) + self._offsets.view(1, -1, 1)
         return idx.long(), w
 
+    def kernel_layout(self) -> tuple:
+        """The level layout the compiled kernel reads: scales, offsets, sizes, strides, the number
+        of dense levels and the hash mask."""
+        return self._scales, self._offsets, self._sizes, self._stride, self.dense_levels, self.hash_mask
+
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if self._tcnn is not None and x.is_cuda:
+        if x.is_cuda and self._tcnn is not None:
             return self._tcnn(x, self.table)
+        if not x.is_cuda and self._compiled and self.table.dtype == torch.float32:
+            return _CompiledGrid.apply(self.table, x.detach().float().contiguous(), self)
+        return self.reference(x)
+
+    def reference(self, x: torch.Tensor) -> torch.Tensor:
+        """The pure-torch path: [P, 3] -> [P, L * F], on any device."""
         idx, w = self.indices_and_weights(x)
         out = _GatherInterpolate.apply(self.table, idx, w.to(self.table.dtype))  # [L, P, F]
         return out.permute(1, 0, 2).reshape(len(x), self.out_dim)
+
+
+def _compiled_kernels_available(required: bool) -> bool:
+    """Whether the compiled CPU kernel loads; where it does not, an error if `required`, else one
+    warning (auto falls back to the torch path)."""
+    try:
+        hash_grid_kernels()
+        return True
+    except NativeBuildError as err:
+        if required:
+            raise
+        warnings.warn(f"{err}; the hash grid runs on the slower torch path", stacklevel=3)
+        return False
 
 
 class FrequencyEncoding(nn.Module):

@@ -1,0 +1,143 @@
+// The multiresolution hash grid on CPU, forward and backward fused per point: corner rows and
+// trilinear weights are computed in registers, never stored. The same cells, hashing and row
+// layout as HashGridEncoding's torch path (tiny-cuda-nn's grid).
+//
+// Forward threads over points. Backward threads over levels: each level owns its own rows of
+// the table, so threads never write the same row and need neither atomics nor partial tables.
+#include <torch/extension.h>
+
+#include <ATen/Parallel.h>
+
+#include <cmath>
+#include <cstdint>
+
+namespace {
+
+constexpr uint32_t kPrimes[3] = {1u, 2654435761u, 805459861u};
+
+struct Grid {
+  const float* scales;    // [L]
+  const int32_t* offsets; // [L] first row of each level
+  const int32_t* sizes;   // [L] rows of each level
+  const int32_t* strides; // [L] vertices a side
+  int64_t levels;
+  int64_t dense_levels;
+  uint32_t hash_mask;
+};
+
+// Rows [8] and weights [8] of point p at level l, corner order i + 2j + 4k (x fastest).
+inline void corners(const Grid& g, const float* x, int64_t l, int64_t rows[8], float w[8]) {
+  const float scale = g.scales[l];
+  int32_t cell[3];
+  float frac[3];
+  for (int a = 0; a < 3; ++a) {
+    const float v = std::fmin(std::fmax(x[a], 0.0f), 1.0f) * scale + 0.5f;
+    const float c = std::floor(v);
+    cell[a] = static_cast<int32_t>(c);
+    frac[a] = v - c;
+  }
+  const int64_t offset = g.offsets[l];
+  if (l < g.dense_levels) {
+    const int32_t s = g.strides[l];
+    const int32_t size = g.sizes[l];
+    for (int c = 0; c < 8; ++c) {
+      const int i = c & 1, j = (c >> 1) & 1, k = (c >> 2) & 1;
+      int32_t r = (cell[0] + i) + (cell[1] + j) * s + (cell[2] + k) * s * s;
+      r %= size;  // the last cell's far corner wraps around the level's rows, as in tiny-cuda-nn
+      if (r < 0) r += size;
+      rows[c] = offset + r;
+    }
+  } else {
+    for (int c = 0; c < 8; ++c) {
+      const int i = c & 1, j = (c >> 1) & 1, k = (c >> 2) & 1;
+      const uint32_t h = (static_cast<uint32_t>(cell[0] + i) * kPrimes[0]) ^
+                         (static_cast<uint32_t>(cell[1] + j) * kPrimes[1]) ^
+                         (static_cast<uint32_t>(cell[2] + k) * kPrimes[2]);
+      rows[c] = offset + static_cast<int64_t>(h & g.hash_mask);
+    }
+  }
+  for (int c = 0; c < 8; ++c) {
+    const int i = c & 1, j = (c >> 1) & 1, k = (c >> 2) & 1;
+    const float wx = i ? frac[0] : 1.0f - frac[0];
+    const float wy = j ? frac[1] : 1.0f - frac[1];
+    const float wz = k ? frac[2] : 1.0f - frac[2];
+    w[c] = (wx * wy) * wz;
+  }
+}
+
+Grid make_grid(const torch::Tensor& scales, const torch::Tensor& offsets, const torch::Tensor& sizes,
+               const torch::Tensor& strides, int64_t dense_levels, int64_t hash_mask) {
+  return Grid{scales.data_ptr<float>(),  offsets.data_ptr<int32_t>(), sizes.data_ptr<int32_t>(),
+              strides.data_ptr<int32_t>(), scales.size(0), dense_levels, static_cast<uint32_t>(hash_mask)};
+}
+
+void check(const torch::Tensor& points, const torch::Tensor& table) {
+  TORCH_CHECK(points.device().is_cpu() && table.device().is_cpu(), "hash grid cpp backend: CPU tensors only");
+  TORCH_CHECK(points.dim() == 2 && points.size(1) == 3, "points must be [P, 3]");
+  TORCH_CHECK(points.scalar_type() == torch::kFloat32 && table.scalar_type() == torch::kFloat32,
+              "hash grid cpp backend: float32 points and table");
+  TORCH_CHECK(points.is_contiguous() && table.is_contiguous(), "points and table must be contiguous");
+}
+
+}  // namespace
+
+// points [P, 3], table [E, F] -> [P, L * F] (level-major features of each point)
+torch::Tensor forward(torch::Tensor points, torch::Tensor table, torch::Tensor scales, torch::Tensor offsets,
+                      torch::Tensor sizes, torch::Tensor strides, int64_t dense_levels, int64_t hash_mask) {
+  check(points, table);
+  const Grid g = make_grid(scales, offsets, sizes, strides, dense_levels, hash_mask);
+  const int64_t n = points.size(0), f = table.size(1);
+  auto out = torch::empty({n, g.levels * f}, table.options());
+  const float* x = points.data_ptr<float>();
+  const float* t = table.data_ptr<float>();
+  float* o = out.data_ptr<float>();
+  at::parallel_for(0, n, 1024, [&](int64_t begin, int64_t end) {
+    int64_t rows[8];
+    float w[8];
+    for (int64_t p = begin; p < end; ++p) {
+      for (int64_t l = 0; l < g.levels; ++l) {
+        corners(g, x + 3 * p, l, rows, w);
+        float* dst = o + (p * g.levels + l) * f;
+        for (int64_t q = 0; q < f; ++q) dst[q] = 0.0f;
+        for (int c = 0; c < 8; ++c) {
+          const float* src = t + rows[c] * f;
+          for (int64_t q = 0; q < f; ++q) dst[q] += w[c] * src[q];
+        }
+      }
+    }
+  });
+  return out;
+}
+
+// grad_out [P, L * F] -> gradient of the table [rows, F]
+torch::Tensor backward(torch::Tensor grad_out, torch::Tensor points, int64_t rows_total, torch::Tensor scales,
+                       torch::Tensor offsets, torch::Tensor sizes, torch::Tensor strides, int64_t dense_levels,
+                       int64_t hash_mask) {
+  grad_out = grad_out.contiguous().to(torch::kFloat32);
+  const Grid g = make_grid(scales, offsets, sizes, strides, dense_levels, hash_mask);
+  const int64_t n = points.size(0), f = grad_out.size(1) / g.levels;
+  auto grad = torch::zeros({rows_total, f}, grad_out.options());
+  const float* x = points.data_ptr<float>();
+  const float* go = grad_out.data_ptr<float>();
+  float* gt = grad.data_ptr<float>();
+  at::parallel_for(0, g.levels, 1, [&](int64_t begin, int64_t end) {
+    int64_t rows[8];
+    float w[8];
+    for (int64_t l = begin; l < end; ++l) {
+      for (int64_t p = 0; p < n; ++p) {
+        corners(g, x + 3 * p, l, rows, w);
+        const float* src = go + (p * g.levels + l) * f;
+        for (int c = 0; c < 8; ++c) {
+          float* dst = gt + rows[c] * f;
+          for (int64_t q = 0; q < f; ++q) dst[q] += w[c] * src[q];
+        }
+      }
+    }
+  });
+  return grad;
+}
+
+PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
+  m.def("forward", &forward, "hash grid forward (CPU)");
+  m.def("backward", &backward, "hash grid backward to the table (CPU)");
+}

@@ -1,0 +1,35 @@
+"""The compiled CPU kernels (csrc/), built with torch's C++ extension tooling on first use and
+cached by torch (TORCH_EXTENSIONS_DIR, by default ~/.cache/torch_extensions): later processes
+load the built library in well under a second, and a changed source is rebuilt."""
+
+from __future__ import annotations
+
+import functools
+import os
+import shutil
+from pathlib import Path
+
+SOURCES = Path(__file__).parent / "csrc"
+# -ffp-contract=off: no fused multiply-adds, so that cells and weights are those of the torch path
+CFLAGS = ["-O3", "-ffp-contract=off"]
+
+
+class NativeBuildError(RuntimeError):
+    """The kernels cannot be built or loaded here (no compiler, a failed build)."""
+
+
+@functools.cache
+def hash_grid_kernels():
+    """The compiled hash grid module (forward, backward); raises NativeBuildError saying why not."""
+    for tool in (os.environ.get("CXX", "c++"), "ninja"):  # the compiler torch calls, and its build tool
+        if shutil.which(tool) is None:
+            raise NativeBuildError(
+                f"the cpp hash grid needs a C++ compiler and ninja on PATH; {tool!r} was not found "
+                "(apt install g++ ninja-build, or pip install ninja), or use model.hash_backend=torch"
+            )
+    from torch.utils.cpp_extension import load
+
+    try:
+        return load(name="pvlff_hash_grid", sources=[str(SOURCES / "hash_grid.cpp")], extra_cflags=CFLAGS)
+    except (OSError, RuntimeError, ImportError) as err:
+        raise NativeBuildError(f"building the cpp hash grid from {SOURCES / 'hash_grid.cpp'} failed: {err}") from err
