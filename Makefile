@@ -21,6 +21,8 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) $(TORCH)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[$(EXTRAS)]'
+	@# build the compiled hash grid now rather than in the first training (auto falls back to torch without it)
+	$(BIN)/python -c "from pvlff.model.native import hash_grid_kernels as k; k()" || echo "no compiled hash grid: the torch path will run"
 	touch $(STAMP)
 
 $(REAL_STAMP): pyproject.toml $(REAL_LOCK)

@@ -60,7 +60,9 @@ def wheel_env(tmp_path_factory):
 def test_the_wheel_holds_every_module_and_config(wheel_env):
     wheel, _ = wheel_env
     names = set(zipfile.ZipFile(wheel).namelist())
-    sources = {str(p.relative_to(ROOT / "src")) for p in (ROOT / "src" / "pvlff").rglob("*.py")}
+    sources = {
+        str(p.relative_to(ROOT / "src")) for ext in ("py", "cpp") for p in (ROOT / "src" / "pvlff").rglob(f"*.{ext}")
+    }
     sources |= {str(p.relative_to(ROOT)) for p in (ROOT / "data_modules").rglob("*.py")}
     configs = {f"pvlff/conf/{p.relative_to(ROOT / 'conf')}" for p in (ROOT / "conf").rglob("*") if p.is_file()}
     assert sources and configs and not (sources | configs) - names

@@ -27,9 +27,12 @@ def hash_grid_kernels():
                 f"the cpp hash grid needs a C++ compiler and ninja on PATH; {tool!r} was not found "
                 "(apt install g++ ninja-build, or pip install ninja), or use model.hash_backend=torch"
             )
+    import torch
     from torch.utils.cpp_extension import load
 
+    # one build per torch release: a library built against another torch does not load
+    name = "pvlff_hash_grid_torch_" + "".join(c if c.isalnum() else "_" for c in torch.__version__)
     try:
-        return load(name="pvlff_hash_grid", sources=[str(SOURCES / "hash_grid.cpp")], extra_cflags=CFLAGS)
+        return load(name=name, sources=[str(SOURCES / "hash_grid.cpp")], extra_cflags=CFLAGS)
     except (OSError, RuntimeError, ImportError) as err:
         raise NativeBuildError(f"building the cpp hash grid from {SOURCES / 'hash_grid.cpp'} failed: {err}") from err

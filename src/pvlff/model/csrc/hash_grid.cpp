@@ -8,6 +8,7 @@
 
 #include <ATen/Parallel.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 
@@ -43,8 +44,9 @@ inline void corners(const Grid& g, const float* x, int64_t l, int64_t rows[8], f
     for (int c = 0; c < 8; ++c) {
       const int i = c & 1, j = (c >> 1) & 1, k = (c >> 2) & 1;
       int32_t r = (cell[0] + i) + (cell[1] + j) * s + (cell[2] + k) * s * s;
-      r %= size;  // the last cell's far corner wraps around the level's rows, as in tiny-cuda-nn
-      if (r < 0) r += size;
+      // the last cell's far corner wraps around the level's rows, as in tiny-cuda-nn; cells are
+      // >= 0 and r < 2 * size (size >= s^3), so one subtraction is the remainder
+      if (r >= size) r -= size;
       rows[c] = offset + r;
     }
   } else {
@@ -81,6 +83,51 @@ void check(const torch::Tensor& points, const torch::Tensor& table) {
 
 }  // namespace
 
+// Features of points [begin, end) at every level; F known at compile time where templated (0: f).
+// Level-outer, so that one level's rows stay in cache across the chunk.
+template <int F>
+void forward_chunk(const Grid& g, const float* x, const float* t, float* o, int64_t f, int64_t begin, int64_t end) {
+  const int64_t nf = F > 0 ? F : f;
+  int64_t rows[8];
+  float w[8];
+  for (int64_t l = 0; l < g.levels; ++l) {
+    for (int64_t p = begin; p < end; ++p) {
+      corners(g, x + 3 * p, l, rows, w);
+      float acc[F > 0 ? F : 1];
+      float* dst = o + (p * g.levels + l) * nf;
+      float* out = F > 0 ? acc : dst;
+      for (int64_t q = 0; q < nf; ++q) out[q] = 0.0f;
+      for (int c = 0; c < 8; ++c) {
+        const float* src = t + rows[c] * nf;
+        for (int64_t q = 0; q < nf; ++q) out[q] += w[c] * src[q];
+      }
+      if (F > 0)
+        for (int64_t q = 0; q < nf; ++q) dst[q] = acc[q];
+    }
+  }
+}
+
+// Table gradient rows of levels [begin, end) from every point.
+template <int F>
+void backward_levels(const Grid& g, const float* x, const float* go, float* gt, int64_t n, int64_t f, int64_t begin,
+                     int64_t end) {
+  const int64_t nf = F > 0 ? F : f;
+  int64_t rows[8];
+  float w[8];
+  for (int64_t l = begin; l < end; ++l) {
+    // each thread zeroes its own levels' rows: the page faults of a fresh table spread over threads
+    std::fill(gt + int64_t(g.offsets[l]) * nf, gt + (int64_t(g.offsets[l]) + g.sizes[l]) * nf, 0.0f);
+    for (int64_t p = 0; p < n; ++p) {
+      corners(g, x + 3 * p, l, rows, w);
+      const float* src = go + (p * g.levels + l) * nf;
+      for (int c = 0; c < 8; ++c) {
+        float* dst = gt + rows[c] * nf;
+        for (int64_t q = 0; q < nf; ++q) dst[q] += w[c] * src[q];
+      }
+    }
+  }
+}
+
 // points [P, 3], table [E, F] -> [P, L * F] (level-major features of each point)
 torch::Tensor forward(torch::Tensor points, torch::Tensor table, torch::Tensor scales, torch::Tensor offsets,
                       torch::Tensor sizes, torch::Tensor strides, int64_t dense_levels, int64_t hash_mask) {
@@ -91,19 +138,12 @@ torch::Tensor forward(torch::Tensor points, torch::Tensor table, torch::Tensor s
   const float* x = points.data_ptr<float>();
   const float* t = table.data_ptr<float>();
   float* o = out.data_ptr<float>();
-  at::parallel_for(0, n, 1024, [&](int64_t begin, int64_t end) {
-    int64_t rows[8];
-    float w[8];
-    for (int64_t p = begin; p < end; ++p) {
-      for (int64_t l = 0; l < g.levels; ++l) {
-        corners(g, x + 3 * p, l, rows, w);
-        float* dst = o + (p * g.levels + l) * f;
-        for (int64_t q = 0; q < f; ++q) dst[q] = 0.0f;
-        for (int c = 0; c < 8; ++c) {
-          const float* src = t + rows[c] * f;
-          for (int64_t q = 0; q < f; ++q) dst[q] += w[c] * src[q];
-        }
-      }
+  at::parallel_for(0, n, 2048, [&](int64_t begin, int64_t end) {
+    switch (f) {
+      case 2: forward_chunk<2>(g, x, t, o, f, begin, end); break;
+      case 4: forward_chunk<4>(g, x, t, o, f, begin, end); break;
+      case 8: forward_chunk<8>(g, x, t, o, f, begin, end); break;
+      default: forward_chunk<0>(g, x, t, o, f, begin, end);
     }
   });
   return out;
@@ -116,22 +156,18 @@ torch::Tensor backward(torch::Tensor grad_out, torch::Tensor points, int64_t row
   grad_out = grad_out.contiguous().to(torch::kFloat32);
   const Grid g = make_grid(scales, offsets, sizes, strides, dense_levels, hash_mask);
   const int64_t n = points.size(0), f = grad_out.size(1) / g.levels;
-  auto grad = torch::zeros({rows_total, f}, grad_out.options());
+  TORCH_CHECK(rows_total == int64_t(g.offsets[g.levels - 1]) + g.sizes[g.levels - 1],
+              "the table's rows must be the levels' rows");
+  auto grad = torch::empty({rows_total, f}, grad_out.options());  // every row zeroed by its level's thread
   const float* x = points.data_ptr<float>();
   const float* go = grad_out.data_ptr<float>();
   float* gt = grad.data_ptr<float>();
   at::parallel_for(0, g.levels, 1, [&](int64_t begin, int64_t end) {
-    int64_t rows[8];
-    float w[8];
-    for (int64_t l = begin; l < end; ++l) {
-      for (int64_t p = 0; p < n; ++p) {
-        corners(g, x + 3 * p, l, rows, w);
-        const float* src = go + (p * g.levels + l) * f;
-        for (int c = 0; c < 8; ++c) {
-          float* dst = gt + rows[c] * f;
-          for (int64_t q = 0; q < f; ++q) dst[q] += w[c] * src[q];
-        }
-      }
+    switch (f) {
+      case 2: backward_levels<2>(g, x, go, gt, n, f, begin, end); break;
+      case 4: backward_levels<4>(g, x, go, gt, n, f, begin, end); break;
+      case 8: backward_levels<8>(g, x, go, gt, n, f, begin, end); break;
+      default: backward_levels<0>(g, x, go, gt, n, f, begin, end);
     }
   });
   return grad;
