@@ -26,7 +26,7 @@ instances:
   refit: false  # true: cluster again even if clusters of this checkpoint and settings are saved
 denoise: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)
 denoise_scope: all  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
-denoise_min_share: 0.0  # an instance whose most frequent raw class holds less than this share keeps its raw classes (it straddles objects); 0: every instance votes (published)
+denoise_min_share: 0.1  # a raw class holding at least this share of an instance keeps its pixels there (a cluster straddling two objects keeps both), smaller shares take the instance's class; 1: every pixel takes it (published)
 panoptic_classes: denoised  # the classes fused with the instances for PQ: raw (one instance of several raw classes splits into several segments) or denoised
 min_class_fraction: 0.005  # the Panoptic Lifting filter, for pq_scene_filtered
 points: true  # also query the field at the scene's labelled points (3D metrics, PLY export)

@@ -8,10 +8,10 @@ import pytest
 from pvlff.inference.clustering import InstanceClusters, fit_clusters
 from pvlff.inference.panoptic import (
     Denoising,
+    class_share,
     denoise_majority,
     denoise_similarity,
     fuse,
-    majority_share,
     predict_labels,
 )
 from pvlff.inference.prompts import Prompts
@@ -87,33 +87,32 @@ def test_thing_scope_denoises_thing_pixels_and_leaves_stuff_alone():
     raw_prompt = np.array([0, 0, 2, 2, 2, 3, 1, 1, 1, 1, 2])
     similarity = np.eye(4)[raw_prompt] * 0.5 + 0.1
     segments = np.array([7, 7, 7, 7, 7, 7, 8, 8, 8, 8, 8])
-    every = predict_labels(prompts, similarity, segments, Denoising("majority", "all", 0.0), 0, things)
+    every = predict_labels(prompts, similarity, segments, Denoising("majority", "all", 1.0), 0, things)
     np.testing.assert_array_equal(every.semantic, [1, 1, 3, 3, 3, 4, 2, 2, 2, 2, 3])
     np.testing.assert_array_equal(every.denoised, [3, 3, 3, 3, 3, 3, 2, 2, 2, 2, 2])  # the wall became chair
     for method in ("majority", "similarity"):  # scope things: the wall stays wall, the stray pixel floor
-        guarded = predict_labels(prompts, similarity, segments, Denoising(method, "things", 0.0), 0, things)
+        guarded = predict_labels(prompts, similarity, segments, Denoising(method, "things", 1.0), 0, things)
         np.testing.assert_array_equal(guarded.denoised, [1, 1, 3, 3, 3, 3, 2, 2, 2, 2, 2], err_msg=method)
     with pytest.raises(ValueError, match="denoise_scope"):
-        Denoising("majority", "stuff", 0.0)
+        Denoising("majority", "stuff", 1.0)
     with pytest.raises(ValueError, match="denoise must be"):
-        Denoising("vote", "all", 0.0)
+        Denoising("vote", "all", 1.0)
 
 
-def test_an_instance_that_straddles_objects_keeps_its_raw_classes():
+def test_a_class_that_holds_a_large_share_of_an_instance_keeps_its_pixels():
     prompts = Prompts(["wall", "floor", "chair", "bed"], np.array([1, 2, 3, 4]), np.eye(4, dtype=np.float32))
     things = np.array([False, False, False, True, True])
-    # instance 7: a chair (3 pixels) merged with a bed (2 pixels), majority share 0.6;
-    # instance 8: floor (4 pixels) and one stray chair pixel, majority share 0.8
+    # instance 7: a chair (3 pixels) merged with a bed (2 pixels): shares 0.6 and 0.4;
+    # instance 8: floor (4 pixels) and one stray chair pixel: shares 0.8 and 0.2
     raw_prompt = np.array([2, 2, 2, 3, 3, 1, 1, 1, 1, 2])
     similarity = np.eye(4)[raw_prompt] * 0.5 + 0.1
     segments = np.array([7, 7, 7, 7, 7, 8, 8, 8, 8, 8])
-    np.testing.assert_allclose(
-        majority_share(np.array([1, 3, 3, 3, 4, 4]), np.array([5, 9, 9, 9, 9, 9])), [1.0] + [0.6] * 5
-    )
+    shares = class_share(np.array([1, 3, 3, 3, 4, 4]), np.array([5, 9, 9, 9, 9, 9]))
+    np.testing.assert_allclose(shares, [1.0, 0.6, 0.6, 0.6, 0.4, 0.4])
     for share, expected in (
-        (0.0, [3, 3, 3, 3, 3, 2, 2, 2, 2, 2]),  # every instance votes: the bed became chair
-        (0.7, [3, 3, 3, 4, 4, 2, 2, 2, 2, 2]),  # the straddling instance keeps its raw classes
-        (0.9, [3, 3, 3, 4, 4, 2, 2, 2, 2, 3]),  # neither votes: the raw classes
+        (1.0, [3, 3, 3, 3, 3, 2, 2, 2, 2, 2]),  # every pixel takes its instance's class: the bed became chair
+        (0.3, [3, 3, 3, 4, 4, 2, 2, 2, 2, 2]),  # the bed keeps its pixels, the stray chair pixel joins the floor
+        (0.1, [3, 3, 3, 4, 4, 2, 2, 2, 2, 3]),  # every class keeps its pixels: the raw classes
     ):
         pred = predict_labels(prompts, similarity, segments, Denoising("majority", "all", share), 0, things)
         np.testing.assert_array_equal(pred.denoised, expected, err_msg=str(share))

@@ -27,11 +27,12 @@ def denoise_majority(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
     return (counts.argmax(1)[inst_idx] - 1).reshape(semantic.shape)
 
 
-def majority_share(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
-    """The share of its instance's elements that hold the instance's most frequent class, for
-    every element. semantic, instance: int arrays of one shape; returns floats of that shape."""
+def class_share(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
+    """For every element, the share of its instance's elements that hold its class.
+    semantic, instance: int arrays of one shape; returns floats of that shape."""
     counts, inst_idx = class_counts(semantic, instance)
-    return (counts.max(1) / counts.sum(1))[inst_idx].reshape(semantic.shape)
+    share = counts / counts.sum(1, keepdims=True)
+    return share[inst_idx, semantic.reshape(-1) + 1].reshape(semantic.shape)
 
 
 def denoise_similarity(similarity: np.ndarray, instance: np.ndarray) -> np.ndarray:
@@ -77,10 +78,11 @@ class Denoising:
     similarity (the prompt of highest mean similarity). scope: all, every element takes its
     instance's class (published); things, only elements of a raw thing class take it and stuff
     keeps its raw class (a cluster that straddles wall and floor cannot turn one into the other,
-    while stray thing pixels on a surface still join it). min_share: an instance whose most
-    frequent raw class holds less than this share of its elements keeps its raw classes: such a
-    cluster straddles objects, and a vote would hand the minority's pixels to the majority
-    (0: every instance votes, as published)."""
+    while stray thing pixels on a surface still join it). min_share: a raw class holding at least
+    this share of an instance keeps its elements there, and only smaller shares (strays) take the
+    instance's class: a cluster that straddles two objects keeps both, where a vote would hand
+    the minority's pixels to the majority (1: every element takes the instance's class, as
+    published)."""
 
     method: str
     scope: str
@@ -117,6 +119,6 @@ def predict_labels(
         denoised = class_ids[denoise_similarity(similarity, segments)]
     if denoising.scope == "things":
         denoised = np.where(is_thing(semantic, thing_mask), denoised, semantic)
-    if denoising.min_share > 0:
-        denoised = np.where(majority_share(semantic, segments) < denoising.min_share, semantic, denoised)
+    if denoising.min_share < 1:
+        denoised = np.where(class_share(semantic, segments) >= denoising.min_share, semantic, denoised)
     return PanopticPrediction(semantic, denoised, segments)
