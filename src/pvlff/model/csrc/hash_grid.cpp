@@ -85,24 +85,35 @@ void check(const torch::Tensor& points, const torch::Tensor& table) {
 
 // Features of points [begin, end) at every level; F known at compile time where templated (0: f).
 // Level-outer, so that one level's rows stay in cache across the chunk.
+// The corners of the point `ahead` points on are computed and their rows prefetched while the
+// current point is interpolated: on tables larger than the cache, the random row reads are the cost.
+constexpr int64_t kAhead = 4;
+
+// Features of points [begin, end) at every level; F known at compile time where templated (0: f).
+// Level-outer, so that one level's rows stay in cache across the chunk.
 template <int F>
 void forward_chunk(const Grid& g, const float* x, const float* t, float* o, int64_t f, int64_t begin, int64_t end) {
   const int64_t nf = F > 0 ? F : f;
-  int64_t rows[8];
-  float w[8];
+  int64_t rows[kAhead][8];
+  float w[kAhead][8];
   for (int64_t l = 0; l < g.levels; ++l) {
+    for (int64_t p = begin; p < std::min(begin + kAhead, end); ++p) corners(g, x + 3 * p, l, rows[p % kAhead], w[p % kAhead]);
     for (int64_t p = begin; p < end; ++p) {
-      corners(g, x + 3 * p, l, rows, w);
+      const int64_t slot = p % kAhead;
       float acc[F > 0 ? F : 1];
       float* dst = o + (p * g.levels + l) * nf;
       float* out = F > 0 ? acc : dst;
       for (int64_t q = 0; q < nf; ++q) out[q] = 0.0f;
       for (int c = 0; c < 8; ++c) {
-        const float* src = t + rows[c] * nf;
-        for (int64_t q = 0; q < nf; ++q) out[q] += w[c] * src[q];
+        const float* src = t + rows[slot][c] * nf;
+        for (int64_t q = 0; q < nf; ++q) out[q] += w[slot][c] * src[q];
       }
       if (F > 0)
         for (int64_t q = 0; q < nf; ++q) dst[q] = acc[q];
+      if (p + kAhead < end) {  // this slot now holds the point kAhead on
+        corners(g, x + 3 * (p + kAhead), l, rows[slot], w[slot]);
+        for (int c = 0; c < 8; ++c) __builtin_prefetch(t + rows[slot][c] * nf, 0, 1);
+      }
     }
   }
 }
@@ -112,17 +123,22 @@ template <int F>
 void backward_levels(const Grid& g, const float* x, const float* go, float* gt, int64_t n, int64_t f, int64_t begin,
                      int64_t end) {
   const int64_t nf = F > 0 ? F : f;
-  int64_t rows[8];
-  float w[8];
+  int64_t rows[kAhead][8];
+  float w[kAhead][8];
   for (int64_t l = begin; l < end; ++l) {
     // each thread zeroes its own levels' rows: the page faults of a fresh table spread over threads
     std::fill(gt + int64_t(g.offsets[l]) * nf, gt + (int64_t(g.offsets[l]) + g.sizes[l]) * nf, 0.0f);
+    for (int64_t p = 0; p < std::min(kAhead, n); ++p) corners(g, x + 3 * p, l, rows[p % kAhead], w[p % kAhead]);
     for (int64_t p = 0; p < n; ++p) {
-      corners(g, x + 3 * p, l, rows, w);
+      const int64_t slot = p % kAhead;
       const float* src = go + (p * g.levels + l) * nf;
       for (int c = 0; c < 8; ++c) {
-        float* dst = gt + rows[c] * nf;
-        for (int64_t q = 0; q < nf; ++q) dst[q] += w[c] * src[q];
+        float* dst = gt + rows[slot][c] * nf;
+        for (int64_t q = 0; q < nf; ++q) dst[q] += w[slot][c] * src[q];
+      }
+      if (p + kAhead < n) {
+        corners(g, x + 3 * (p + kAhead), l, rows[slot], w[slot]);
+        for (int c = 0; c < 8; ++c) __builtin_prefetch(gt + rows[slot][c] * nf, 1, 1);
       }
     }
   }
