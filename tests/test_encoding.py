@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import itertools
 import math
+import os
+import shutil
 
 import pytest
 import torch
@@ -120,6 +122,10 @@ def _hhe_layouts() -> list:
     return out
 
 
+# only a missing tool skips it: a kernel that fails to build fails the test
+@pytest.mark.skipif(
+    not (shutil.which(os.environ.get("CXX", "c++")) and shutil.which("ninja")), reason="no C++ compiler or ninja here"
+)
 @pytest.mark.parametrize("layout", _hhe_layouts(), ids=lambda layout: layout[0])
 @pytest.mark.parametrize("finest", [256, 2048])  # a room's finest grids, coarse and fine
 def test_the_compiled_grid_matches_the_torch_path_on_every_configured_layout(layout, finest):
