@@ -21,7 +21,7 @@ $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) $(TORCH)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[$(EXTRAS)]'
-	@# build the compiled hash grid now rather than in the first training (auto falls back to torch without it)
+	@# build the compiled hash grid once here, for hash_backend=auto|cpp and its parity test (auto falls back to torch without it)
 	$(BIN)/python -c "from pvlff.model.native import hash_grid_kernels as k; k()" || echo "no compiled hash grid: the torch path will run"
 	touch $(STAMP)
 

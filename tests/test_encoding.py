@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 import os
@@ -145,6 +146,7 @@ def test_the_compiled_grid_matches_the_torch_path_on_every_configured_layout(lay
     torch.testing.assert_close(fast, ref, atol=1e-6, rtol=1e-5)  # same cells, weights and rows
     torch.testing.assert_close(fast_grad, ref_grad, atol=1e-5, rtol=1e-4)  # sums in another order
     assert fast_grad.abs().sum() > 0
+    torch.testing.assert_close(copy.deepcopy(enc)(x), fast)  # the slow-center EMA branch is a deep copy
 
 
 def test_auto_falls_back_to_torch_with_a_warning_and_cpp_says_what_is_missing(monkeypatch):

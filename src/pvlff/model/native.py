@@ -9,6 +9,8 @@ import os
 import shutil
 from pathlib import Path
 
+import torch
+
 SOURCES = Path(__file__).parent / "csrc"
 # -ffp-contract=off: no fused multiply-adds, so that cells and weights are those of the torch path
 CFLAGS = ["-O3", "-ffp-contract=off"]
@@ -27,8 +29,7 @@ def hash_grid_kernels():
                 f"the cpp hash grid needs a C++ compiler and ninja on PATH; {tool!r} was not found "
                 "(apt install g++ ninja-build, or pip install ninja), or use model.hash_backend=torch"
             )
-    import torch
-    from torch.utils.cpp_extension import load
+    from torch.utils.cpp_extension import load  # imported on use: it pulls in setuptools
 
     # one build per torch release: a library built against another torch does not load
     name = "pvlff_hash_grid_torch_" + "".join(c if c.isalnum() else "_" for c in torch.__version__)
