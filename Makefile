@@ -15,7 +15,7 @@ REAL_TORCH ?= torch==2.14.1 torchvision==0.29.1
 LOCK ?= requirements/lock.txt
 REAL_LOCK ?= requirements/lock-real.txt
 
-.PHONY: install demo test test-fast test-real-backends lock
+.PHONY: install demo test test-fast test-real-backends lock gpu-check
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -58,3 +58,8 @@ test-fast: $(STAMP)
 
 test-real-backends: $(REAL_STAMP)
 	$(REAL_VENV)/bin/pytest tests/test_real_backends.py
+
+# On a CUDA machine: tiny-cuda-nn's parity test, the published setting's step time, peak GPU memory
+# and a 480x320 view's render + segment seconds (benchmarks/results/gpu_check.json); skips without CUDA.
+gpu-check: $(STAMP)
+	$(BIN)/python benchmarks/gpu_check.py

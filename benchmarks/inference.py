@@ -30,23 +30,29 @@ def segment_view(module, frame: int, size: tuple[int, int], prompts, clusters) -
     return time.perf_counter() - start
 
 
-def main(run_dir: str) -> dict:
-    run = resolve_run(run_dir, Path("outputs/train/runs"))
+def view_seconds(run: Path, device: str) -> dict[str, float]:
+    """Seconds to render and segment the first held-out view of the run's last checkpoint at the
+    scene's size and at 480x320 (the same camera resampled), on `device`."""
     train_cfg, scene, module, _ = load_field(run, "last.ckpt")
+    module.to(device)
     teacher = instantiate(train_cfg.teacher.vl)
     prompts = encode_prompts(prompt_words("classes", scene.classes, None, []), scene.classes, teacher)
     frame = int(scene.split["test"][0])
     with torch.no_grad():
         feats = module.render_image(frame, scene.image_size, 4096)["instance"].numpy().reshape(-1, 8)
-    rows = {}
     clusters = fit_clusters(feats[:10000], 100, 10, "leaf", {})
     h, w = scene.image_size
-    rows[f"render + segment one view, {w}x{h}"] = segment_view(module, frame, (h, w), prompts, clusters)
-    module.intrinsics[0] *= 480 / w  # the same camera resampled to 480x320
+    rows = {f"render + segment one view, {w}x{h}": segment_view(module, frame, (h, w), prompts, clusters)}
+    module.intrinsics[0] *= 480 / w
     module.intrinsics[1] *= 320 / h
     rows["render + segment one view, 480x320"] = segment_view(module, frame, (320, 480), prompts, clusters)
-    module.intrinsics[0] /= 480 / w
-    module.intrinsics[1] /= 320 / h
+    return rows
+
+
+def main(run_dir: str) -> dict:
+    run = resolve_run(run_dir, Path("outputs/train/runs"))
+    rows = view_seconds(run, "cpu")
+    _, scene, module, _ = load_field(run, "last.ckpt")
     rng = np.random.default_rng(0)
     everything = np.concatenate(
         [

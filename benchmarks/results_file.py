@@ -1,4 +1,5 @@
-"""Where a benchmark's figures go: benchmarks/results/<name>.json, with the date and machine."""
+"""Where a benchmark's figures go: benchmarks/results/<name>.json (or another file), with the date
+and machine."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ from pathlib import Path
 import torch
 
 
-def write_result(name: str, figures: dict) -> dict:
+def write_result(name: str, figures: dict, out: Path | None = None) -> dict:
     result = {
         "benchmark": name,
         "date": date.today().isoformat(),
@@ -18,7 +19,7 @@ def write_result(name: str, figures: dict) -> dict:
         f"{torch.get_num_threads()} threads",
         **figures,
     }
-    out = Path(__file__).parent / "results" / f"{name}.json"
-    out.parent.mkdir(exist_ok=True)
+    out = out or Path(__file__).parent / "results" / f"{name}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(result, indent=1))
     return result

@@ -7,6 +7,8 @@ import math
 import torch
 from torch import nn
 
+from conftest import TINY, compose_config
+from pvlff.model.field import build_field
 from pvlff.model.losses import contrastive_loss, depth_loss, rgb_loss, semantic_loss, slow_center_loss
 from pvlff.model.slow_center import EmaCopy, MaskCentres
 
@@ -63,15 +65,29 @@ def test_semantic_and_rgb_losses():
     assert rgb_loss(torch.zeros(3, 3), torch.full((3, 3), 0.5)).item() == 0.25
 
 
-def test_ema_copy_follows_slowly():
-    live = nn.Linear(2, 2)
-    ema = EmaCopy(live, decay=0.9)
-    start = ema.module.weight.clone()
+def test_ema_copy_follows_slowly_and_only_the_parts_it_follows():
+    live = nn.Sequential(nn.Linear(2, 2), nn.Linear(2, 2))
+    ema = EmaCopy(live, decay=0.9, follow=("1",))
+    start = [layer.weight.clone() for layer in ema.module]
     with torch.no_grad():
-        live.weight.add_(1.0)
+        for layer in live:
+            layer.weight.add_(1.0)
     ema.update(live)
-    torch.testing.assert_close(ema.module.weight, start + 0.1)
+    torch.testing.assert_close(ema.module[1].weight, start[1] + 0.1)
+    torch.testing.assert_close(ema.module[0].weight, start[0])  # not followed: as copied
     assert not any(p.requires_grad for p in ema.parameters())
+
+
+def test_the_instance_branch_names_what_instance_features_reads():
+    for feature_hhe in (True, False):
+        overrides = [*TINY, f"model.feature_hhe={feature_hhe}", f"model.feature_decoupling={feature_hhe}"]
+        model = compose_config("train", overrides).model
+        field = build_field(model, 2.0, 4)
+        x = torch.rand(5, 3)
+        names, params = zip(*field.named_parameters(), strict=True)
+        grads = torch.autograd.grad(field.instance_features(x).sum(), params, allow_unused=True)
+        used = {n for n, g in zip(names, grads, strict=True) if g is not None}
+        assert {n.split(".")[0] for n in used} == set(field.instance_branch)
 
 
 def test_mask_centres_start_at_the_first_mean_then_move_with_momentum():

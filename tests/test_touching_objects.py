@@ -7,42 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from omegaconf import OmegaConf
+from touching_chairs import make_scene, train_and_score
 
-from conftest import TINY, compose_config
 from data_modules.readers.builtin import read_scene
-from pvlff.stages.evaluate import evaluate
-from pvlff.stages.generate import generate
-from pvlff.stages.precompute import precompute
-from pvlff.stages.train import train
-
-NO_FURNITURE = "door:0,window:0,bed:0,sofa:0,counter:0,cabinet:0,shelves:0,refrigerator:0,toilet:0,sink:0"
-TWO_CHAIRS = [
-    f"scene.counts={{{NO_FURNITURE},television:0,table:0,chair:2,lamp:0,bag:0,void:0}}",
-    "scene.placement.mode.chair=beside",
-    "scene.placement.gap=0",  # the two chairs touch
-    "scene.room.size=[3.5,3.0,2.5]",
-    "scene.num_views=24",
-    "scene.image.width=80",
-    "scene.image.height=60",
-    "scene.trajectory.min_visible_objects=2",
-    "scene.trajectory.check_downscale=1",
-    "scene.trajectory.views_per_segment=4",
-    "scene.trajectory.view_distance=[0.8,1.4]",
-    "progress=false",
-    "contact_sheet_views=1",
-]
-TEACHERS = ["teacher/vl=simulated_lseg", "teacher/instance=simulated_sam"]
 
 
 @pytest.fixture(scope="module")
 def two_chairs(tmp_path_factory) -> tuple[Path, Path]:
-    out = tmp_path_factory.mktemp("two_chairs")
-    scene_dir = generate(compose_config("generate", [f"paths.output_root={out}", *TWO_CHAIRS]))
-    cache = out / "cache"
-    teachers = [f"data.reader.path={scene_dir}", f"cache_root={cache}", *TEACHERS, "progress=false"]
-    precompute(compose_config("precompute", teachers))
-    return scene_dir, cache
+    return make_scene(tmp_path_factory.mktemp("two_chairs"))
 
 
 def test_the_scene_has_two_touching_chairs(two_chairs):
@@ -57,43 +29,7 @@ def test_the_scene_has_two_touching_chairs(two_chairs):
 
 @pytest.mark.slow
 def test_the_instance_field_keeps_two_touching_chairs_apart(two_chairs, tmp_path):
-    scene_dir, cache = two_chairs
-    run = tmp_path / "run"
-    cfg = compose_config(
-        "train",
-        [
-            f"data.reader.path={scene_dir}",
-            f"cache_root={cache}",
-            f"trainer.default_root_dir={run}",
-            f"logger.csv.save_dir={run}",
-            f"callbacks.checkpoint.dirpath={run}/checkpoints",
-            f"callbacks.panel.dirpath={run}/panels",
-            *TEACHERS,
-            *TINY,
-            "instance_training=pvlff",
-            # F_I needs a finer grid and more anchors than TINY's to tell two chairs apart
-            "model.hhe_2.grid.levels=8",
-            "model.hhe_2.grid.log2_table_size=14",
-            "model.hhe_2.grid.base_resolution=16",
-            "data.rays.groups_per_image=16",
-            "trainer.max_steps=600",
-        ],
-    )
-    train(cfg)
-    (run / ".hydra").mkdir()
-    OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
-    metrics = evaluate(
-        compose_config(
-            "eval",
-            [
-                f"run_dir={run}",
-                f"output_dir={tmp_path / 'eval'}",
-                "instances.min_cluster_size=50",
-                "points=false",
-                "panels=false",
-            ],
-        )
-    )
+    metrics = train_and_score(*two_chairs, tmp_path / "run", [])
     chair = metrics["per_class"]["chair"]
     # one segment over both chairs covers them at mCov 50 at best (|A| / |A u B| and |B| / |A u B|
     # average to 1/2), so above it the instances tell the touching chairs apart (65 when written)

@@ -40,6 +40,11 @@ def test_a_short_training_lowers_every_loss(small_scene_dir, cache_root, tmp_pat
     assert panel.shape[1] > 3 * panel.shape[0] and panel.std() > 0.05  # five pictures side by side
     rows = list(csv.DictReader(open(tmp_path / "csv" / "metrics.csv")))
     assert [float(r["val/psnr"]) for r in rows if r.get("val/psnr")]
+    # every logging interval's step time and the peak memory reach the dashboards
+    step_ms = [float(r["train/step_ms"]) for r in rows if r.get("train/step_ms")]
+    peak = [float(r["train/peak_memory_mb"]) for r in rows if r.get("train/peak_memory_mb")]
+    assert len(step_ms) >= 79 and all(0 < ms < 60_000 for ms in step_ms)
+    assert peak == sorted(peak) and peak[0] > 100  # a peak only grows; the process holds torch at least
 
 
 def test_feature_heads_read_the_samples_of_highest_weight(small_scene_dir, cache_root, tmp_path, small_scene):

@@ -12,3 +12,5 @@ panel:  # a held-out view rendered as a panel (PNG, loggers) and its PSNR as val
   every_n_steps: 500
   dirpath: ${hydra:runtime.output_dir}/panels
   chunk: ${eval_chunk}
+throughput:  # train/step_ms (median of each logging interval) and train/peak_memory_mb
+  _target_: pvlff.training.callbacks.Throughput

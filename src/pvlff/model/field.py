@@ -124,6 +124,11 @@ class PanopticField(nn.Module):
         h = self.density(self.hhe_1(x))
         return trunc_exp(h[:, 0] - 1.0), h[:, 1:]
 
+    @property
+    def instance_branch(self) -> tuple[str, ...]:
+        """The submodules that `instance_features` reads."""
+        return ("hhe_2", "instance") if self.feature_hhe else ("hhe_1", "density", "instance")
+
     def instance_features(self, x: torch.Tensor) -> torch.Tensor:
         """Unnormalised instance features [N, instance_dim] at normalised points x [N, 3]."""
         trunk = self.hhe_2(x) if self.feature_hhe else self.geometry(x)[1]

@@ -53,7 +53,7 @@ class PanopticFieldModule(LightningModule):
         self.instance_density_gradient = model["instance_density_gradient"]
         self.use_slow_center = self.slow_cfg.enabled and self.field.instance is not None and num_masks > 0
         if self.use_slow_center:
-            self.ema = EmaCopy(self.field, self.slow_cfg.ema_decay)
+            self.ema = EmaCopy(self.field, self.slow_cfg.ema_decay, self.field.instance_branch)
             self.centres = MaskCentres(num_masks, self.field.instance_dim, self.slow_cfg.centre_momentum)
 
     # rendering -------------------------------------------------------------------------------

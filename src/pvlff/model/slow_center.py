@@ -16,17 +16,23 @@ from torch import nn
 
 
 class EmaCopy(nn.Module):
-    """A frozen copy of `module` whose parameters follow it: p_ema <- d p_ema + (1 - d) p."""
+    """A frozen copy of `module` whose submodules named in `follow` track it:
+    p_ema <- d p_ema + (1 - d) p. Only what the EMA branch evaluates needs to follow (the instance
+    branch: a third of the field's parameters on the built-in setting, and the step's cheaper for
+    it); the rest of the copy keeps its first values, so that checkpoints keep one layout."""
 
-    def __init__(self, module: nn.Module, decay: float):
+    def __init__(self, module: nn.Module, decay: float, follow: tuple[str, ...]):
         super().__init__()
-        self.decay = decay
+        self.decay, self.follow = decay, follow
         self.module = copy.deepcopy(module).requires_grad_(False)
+
+    def _followed(self, module: nn.Module) -> list[torch.Tensor]:
+        return [p for name in self.follow for p in module.get_submodule(name).parameters()]
 
     @torch.no_grad()
     def update(self, source: nn.Module) -> None:
-        for ema, live in zip(self.module.parameters(), source.parameters(), strict=True):
-            ema.lerp_(live.detach(), 1.0 - self.decay)
+        ema, live = self._followed(self.module), self._followed(source)
+        torch._foreach_lerp_(ema, [p.detach() for p in live], 1.0 - self.decay)
 
     def forward(self, *args, **kwargs):
         return self.module(*args, **kwargs)

@@ -1,8 +1,10 @@
-"""Training callbacks: a held-out view rendered as a panel every few steps, and checkpoints
-that include the last step."""
+"""Training callbacks: a held-out view rendered as a panel every few steps, checkpoints that
+include the last step, and each step's time and the run's peak memory on the dashboards."""
 
 from __future__ import annotations
 
+import resource
+import time
 from pathlib import Path
 
 import numpy as np
@@ -84,3 +86,35 @@ class StepCheckpoint(ModelCheckpoint):
             if self.save_last:
                 trainer.save_checkpoint(Path(self.dirpath) / f"{self.CHECKPOINT_NAME_LAST}{self.FILE_EXTENSION}")
         super().on_train_end(trainer, module)
+
+
+class Throughput(Callback):
+    """Logs train/step_ms, the median time of the steps since the last log (a whole iteration:
+    batch, forward, backward, optimizer, the other callbacks; the median leaves out the steps that
+    render a panel or save a checkpoint), and train/peak_memory_mb: the device's peak allocation on
+    CUDA, the process's peak RSS on CPU."""
+
+    def __init__(self) -> None:
+        self.last: float | None = None
+        self.periods: list[float] = []
+
+    @staticmethod
+    def _now(module: LightningModule) -> float:
+        if module.device.type == "cuda":  # kernels run asynchronously: a step ends when its kernels do
+            torch.cuda.synchronize(module.device)
+        return time.perf_counter()
+
+    def on_train_batch_end(self, trainer, module, outputs, batch, batch_idx) -> None:
+        now = self._now(module)
+        if self.last is not None:
+            self.periods.append(now - self.last)
+        self.last = now
+        if self.periods and trainer.global_step % trainer.log_every_n_steps == 0:
+            if module.device.type == "cuda":
+                peak_mb = torch.cuda.max_memory_allocated(module.device) / 2**20
+            else:
+                peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
+            metrics = {"train/step_ms": float(np.median(self.periods)) * 1000, "train/peak_memory_mb": peak_mb}
+            for logger in trainer.loggers:
+                logger.log_metrics(metrics, step=trainer.global_step)
+            self.periods = []

@@ -1,0 +1,120 @@
+"""GPU readiness in one run: tiny-cuda-nn's parity test, a few hundred steps of the published
+training setting (conf/experiment/paper/published.yaml: 2048 rays, F_S decoded per sample, bf16
+autocast) on the built-in scene with its stand-in teachers, the step's time and peak GPU memory
+(the Throughput callback's train/step_ms and train/peak_memory_mb), and the seconds to render and
+segment a 480x320 view of the trained field.
+
+Usage: .venv/bin/python benchmarks/gpu_check.py [--steps 300] [--device cuda] [--scene DIR --cache DIR]
+       [--out FILE] [pvlff-train overrides ...]      (or: make gpu-check)
+Without a CUDA device it says so and exits 0, writing nothing. The scene is generated (the
+default room, seed 0) and its teachers precomputed in a temporary folder unless --scene and
+--cache name them. Prints a table and writes benchmarks/results/gpu_check.json (or --out).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import torch
+from hydra import compose, initialize_config_dir
+from inference import view_seconds
+from omegaconf import OmegaConf
+from results_file import write_result
+
+from pvlff.config import config_dir
+from pvlff.stages.generate import generate
+from pvlff.stages.precompute import precompute
+from pvlff.stages.train import train
+
+ROOT = Path(__file__).resolve().parents[1]
+# the published setting with the built-in scene's stand-in teachers (LSeg and SAM need checkpoints)
+PAPER = ["experiment=paper/published", "teacher/vl=simulated_lseg", "teacher/instance=simulated_sam"]
+CPU_TRAINER = ["trainer.accelerator=cpu", "trainer.precision=32-true"]  # a smoke run of this script
+
+
+def compose_stage(name: str, overrides: list[str]):
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        return compose(config_name=name, overrides=overrides)
+
+
+def tcnn_parity() -> str:
+    """The outcome of tests/test_encoding.py's tiny-cuda-nn tests: passed, skipped (why) or failed."""
+    cmd = [sys.executable, "-m", "pytest", "-q", "-rs", "-p", "no:cacheprovider", "-k", "tcnn"]
+    cmd.append("tests/test_encoding.py")
+    done = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True)
+    lines = done.stdout.strip().splitlines()
+    return ("passed" if done.returncode == 0 else "failed") + f": {lines[-1] if lines else done.stderr[-300:]}"
+
+
+def scene_and_cache(tmp: Path) -> tuple[Path, Path]:
+    scene_dir = generate(compose_stage("generate", [f"paths.output_root={tmp}", "progress=false"]))
+    cache = tmp / "cache"
+    precompute(compose_stage("precompute", [f"data.reader.path={scene_dir}", f"cache_root={cache}", "progress=false"]))
+    return scene_dir, cache
+
+
+def last_logged(run: Path, key: str) -> float:
+    with (run / "csv" / "metrics.csv").open(newline="") as f:
+        values = [float(row[key]) for row in csv.DictReader(f) if row.get(key)]
+    if not values:
+        raise RuntimeError(f"{run / 'csv' / 'metrics.csv'}: no {key} logged (too few steps?)")
+    return values[-1]
+
+
+def main(argv: list[str]) -> dict | None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--device", default="cuda", choices=["cuda", "cpu"])
+    parser.add_argument("--steps", type=int, default=300)
+    parser.add_argument("--scene", type=Path)
+    parser.add_argument("--cache", type=Path)
+    parser.add_argument("--out", type=Path)
+    parser.add_argument("overrides", nargs="*")
+    args = parser.parse_args(argv)
+    if args.device == "cuda" and not torch.cuda.is_available():
+        print("gpu_check: skipped, no CUDA device here (torch.cuda.is_available() is False); nothing written")
+        return None
+    if (args.scene is None) != (args.cache is None):
+        parser.error("--scene and --cache go together")
+    figures = {"device": torch.cuda.get_device_name() if args.device == "cuda" else "cpu"}
+    figures["tcnn_parity"] = tcnn_parity() if args.device == "cuda" else "not run on cpu"
+    with tempfile.TemporaryDirectory() as tmp:
+        scene_dir, cache = (args.scene, args.cache) if args.scene else scene_and_cache(Path(tmp))
+        run = Path(tmp) / "run"
+        settings = [
+            *PAPER,
+            *(CPU_TRAINER if args.device == "cpu" else []),
+            f"data.reader.path={scene_dir}",
+            f"cache_root={cache}",
+            "model.hash_backend=auto",
+            f"trainer.max_steps={args.steps}",
+            f"trainer.default_root_dir={run}",
+            f"logger.csv.save_dir={run}",
+            f"callbacks.checkpoint.dirpath={run}/checkpoints",
+            f"callbacks.panel.dirpath={run}/panels",
+        ]
+        cfg = compose_stage("train", [*settings, *args.overrides])
+        (run / ".hydra").mkdir(parents=True)
+        OmegaConf.save(cfg, run / ".hydra" / "config.yaml")  # what pvlff-eval and the view timing read
+        scores = train(cfg)
+        figures.update(
+            overrides=[*settings, *args.overrides],
+            steps=scores["steps"],
+            psnr=round(scores["psnr"], 2),
+            step_ms=round(last_logged(run, "train/step_ms"), 1),
+            peak_memory_mb=round(last_logged(run, "train/peak_memory_mb"), 1),
+            seconds={k: round(v, 3) for k, v in view_seconds(run, args.device).items()},
+        )
+    rows = {k: v for k, v in figures.items() if k not in ("overrides", "seconds")}
+    rows.update(figures["seconds"])
+    for k, v in rows.items():
+        print(f"{k:<44}{v!s:>40}")
+    return write_result("gpu_check", figures, args.out)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
