@@ -4,7 +4,9 @@ predicted chair instances, PSNR, mIoU and PQ^scene of each run, and each backend
 Backends whose values and gradients agree (tests/test_encoding.py) should give the same spread.
 
 Usage: .venv/bin/python benchmarks/backend_seeds.py [--backends torch cpp] [--seeds 0 1 2 3 4]
-Runs go to a temporary folder; prints a table and writes benchmarks/results/backend_seeds.json.
+    [--name NAME] [pvlff-train overrides for every run ...]
+Runs go to a temporary folder; prints a table and writes benchmarks/results/<NAME>.json
+(backend_seeds by default).
 """
 
 from __future__ import annotations
@@ -42,6 +44,8 @@ def main(argv: list[str]) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--backends", nargs="+", default=["torch", "cpp"])
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
+    parser.add_argument("--name", default="backend_seeds")
+    parser.add_argument("overrides", nargs="*")
     args = parser.parse_args(argv)
     runs = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -50,7 +54,9 @@ def main(argv: list[str]) -> dict:
             for backend in args.backends:
                 start = time.perf_counter()
                 run = Path(tmp) / f"{backend}-{seed}"
-                metrics = train_and_score(scene_dir, cache, run, [f"model.hash_backend={backend}", f"seed={seed}"])
+                metrics = train_and_score(
+                    scene_dir, cache, run, [*args.overrides, f"model.hash_backend={backend}", f"seed={seed}"]
+                )
                 minutes = (time.perf_counter() - start) / 60
                 runs.append({"backend": backend, "seed": seed, **scores(run, metrics, minutes)})
                 print(runs[-1], flush=True)
@@ -66,7 +72,8 @@ def main(argv: list[str]) -> dict:
             f"{backend:<8}{'mean':>5}"
             + "".join(f"{s[c]['mean']:>11.1f} ± {s[c]['std']:<4.1f}" if c in s else f"{'':>18}" for c in COLUMNS)
         )
-    return write_result("backend_seeds", {"seeds": args.seeds, "runs": runs, "summary": summary})
+    figures = {"seeds": args.seeds, "overrides": args.overrides, "runs": runs, "summary": summary}
+    return write_result(args.name, figures)
 
 
 if __name__ == "__main__":

@@ -118,6 +118,13 @@ class RayBatchSampler:
             self._exclusion_cache[frame] = pack_masks((contains.astype(np.float32) @ f) > 0)
         return self._exclusion_cache[frame]
 
+    @staticmethod
+    def _inside_outside(mask: np.ndarray, excluded: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat pixel indices inside a mask [H*W] and outside its excluded pixels [H*W] (outside
+        the mask alone where the containing masks cover the image)."""
+        outside = np.flatnonzero(~excluded)
+        return np.flatnonzero(mask), outside if len(outside) else np.flatnonzero(~mask)
+
     def _groups(self, frame: int, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray]:
         """Pixels [G, group_size, 2] and global mask ids [G] of one image's groups."""
         s = self.settings
@@ -135,10 +142,9 @@ class RayBatchSampler:
         if s.negatives == "outside_containing":
             excluded = unpack_masks(self._exclusions(frame)[picked], (h, w)).reshape(len(picked), h * w)
         pixels = np.empty((s.groups_per_image, s.group_size), dtype=np.int64)
+        places = [self._inside_outside(flat[m], excluded[m]) for m in range(len(picked))]  # once a mask
         for g, m in enumerate(which):
-            inside, outside = np.flatnonzero(flat[m]), np.flatnonzero(~excluded[m])
-            if len(outside) == 0:  # the containing masks cover the image: outside the chosen one only
-                outside = np.flatnonzero(~flat[m])
+            inside, outside = places[m]
             pixels[g, :2] = rng.choice(inside, 2, replace=len(inside) < 2)
             pixels[g, 2:] = rng.choice(outside, s.group_size - 2, replace=len(outside) < s.group_size - 2)
         return np.stack(np.divmod(pixels, w), -1), self.mask_offsets[frame] + chosen

@@ -32,6 +32,6 @@ def test_the_instance_field_keeps_two_touching_chairs_apart(two_chairs, tmp_path
     metrics = train_and_score(*two_chairs, tmp_path / "run", [])
     chair = metrics["per_class"]["chair"]
     # one segment over both chairs covers them at mCov 50 at best (|A| / |A u B| and |B| / |A u B|
-    # average to 1/2), so above it the instances tell the touching chairs apart (65 when written)
+    # average to 1/2), so above it the instances tell the touching chairs apart (58 when written)
     assert chair["mcov"] >= 55.0, chair
     assert metrics["thing_instances"]["predicted"] >= 2, metrics["thing_instances"]

@@ -31,7 +31,8 @@ TWO_CHAIRS = [
     "contact_sheet_views=1",
 ]
 TEACHERS = ["teacher/vl=simulated_lseg", "teacher/instance=simulated_sam"]
-# F_I needs a finer grid and more anchors than TINY's to tell two chairs apart
+# F_I needs a finer grid, more anchors and more steps than TINY's to tell two chairs apart (at 600
+# steps the chair mCov of five seeds spread over 41-65, benchmarks/RESULTS.md)
 TRAINING = [
     *TINY,
     "instance_training=pvlff",
@@ -39,7 +40,7 @@ TRAINING = [
     "model.hhe_2.grid.log2_table_size=14",
     "model.hhe_2.grid.base_resolution=16",
     "data.rays.groups_per_image=16",
-    "trainer.max_steps=600",
+    "trainer.max_steps=1200",
 ]
 
 

@@ -4,11 +4,11 @@ defaults:
   - hhe@hhe_2: published  # the feature branch (published: the same as HHE_1)
   - _self_
 
-# torch: the reference path everywhere (the default until seeds show that the compiled grid's
-# runs match its quality, benchmarks/RESULTS.md); auto: the fastest that works here (the compiled
-# kernel for CPU inputs, tiny-cuda-nn for CUDA inputs, else torch, with a warning); cpp / tcnn:
-# require that one. All run one function on one table: checkpoints move between them.
-hash_backend: torch
+# auto: the fastest that works here (the compiled kernel for CPU inputs, tiny-cuda-nn for CUDA
+# inputs, else torch, with a warning); torch: the reference path everywhere; cpp / tcnn: require
+# that one. All run one function on one table (checkpoints move between them), and seeded runs of
+# cpp and torch score alike within their spread (benchmarks/RESULTS.md).
+hash_backend: auto
 cube_scale: 1.25  # the scene cube's half side / the largest half extent of cameras and depth
 bounds_pixel_stride: 4
 # Table III switches (slow_center.enabled is the fourth; teacher/vl=none the fifth)
