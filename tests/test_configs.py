@@ -86,7 +86,7 @@ def test_paper_setting_of_each_dataset_composes(dataset, size, test_every, tmp_p
 def test_one_switch_sets_the_hash_backend_of_both_encodings():
     cfg = compose_config("train", ["model.hash_backend=tcnn"])
     assert cfg.model.hhe_1.grid.backend == "tcnn" and cfg.model.hhe_2.grid.backend == "tcnn"
-    assert compose_config("train", []).model.hhe_2.grid.backend == "torch"
+    assert compose_config("train", []).model.hhe_2.grid.backend == "auto"  # the fastest that works here
 
 
 def test_paper_settings_decode_semantics_per_sample_and_the_cpu_default_defers():
