@@ -109,12 +109,12 @@ class Throughput(Callback):
         if self.last is not None:
             self.periods.append(now - self.last)
         self.last = now
-        if self.periods and trainer.global_step % trainer.log_every_n_steps == 0:
+        if self.periods:  # the interval's median so far: what the loggers write at its end
             if module.device.type == "cuda":
                 peak_mb = torch.cuda.max_memory_allocated(module.device) / 2**20
             else:
                 peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kB on Linux
-            metrics = {"train/step_ms": float(np.median(self.periods)) * 1000, "train/peak_memory_mb": peak_mb}
-            for logger in trainer.loggers:
-                logger.log_metrics(metrics, step=trainer.global_step)
+            module.log("train/step_ms", float(np.median(self.periods)) * 1000)
+            module.log("train/peak_memory_mb", peak_mb)
+        if trainer.global_step % trainer.log_every_n_steps == 0:
             self.periods = []
