@@ -18,8 +18,8 @@ from torch import nn
 class EmaCopy(nn.Module):
     """A frozen copy of `module` whose submodules named in `follow` track it:
     p_ema <- d p_ema + (1 - d) p. Only what the EMA branch evaluates needs to follow (the instance
-    branch: a third of the field's parameters on the built-in setting, and the step's cheaper for
-    it); the rest of the copy keeps its first values, so that checkpoints keep one layout."""
+    branch, a third of the field's parameters in `builtin_cpu`: a cheaper step); the rest of the
+    copy keeps its first values, so that checkpoints keep their layout."""
 
     def __init__(self, module: nn.Module, decay: float, follow: tuple[str, ...]):
         super().__init__()
@@ -31,8 +31,8 @@ class EmaCopy(nn.Module):
 
     @torch.no_grad()
     def update(self, source: nn.Module) -> None:
-        ema, live = self._followed(self.module), self._followed(source)
-        torch._foreach_lerp_(ema, [p.detach() for p in live], 1.0 - self.decay)
+        for ema, live in zip(self._followed(self.module), self._followed(source), strict=True):
+            ema.lerp_(live.detach(), 1.0 - self.decay)
 
     def forward(self, *args, **kwargs):
         return self.module(*args, **kwargs)
