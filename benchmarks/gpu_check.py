@@ -21,12 +21,12 @@ import tempfile
 from pathlib import Path
 
 import torch
-from hydra import compose, initialize_config_dir
 from inference import view_seconds
 from omegaconf import OmegaConf
 from results_file import write_result
 
-from pvlff.config import config_dir
+from pvlff.config import compose_stage
+from pvlff.stages.evaluate import load_field
 from pvlff.stages.generate import generate
 from pvlff.stages.precompute import precompute
 from pvlff.stages.train import train
@@ -35,11 +35,6 @@ ROOT = Path(__file__).resolve().parents[1]
 # the published setting with the built-in scene's stand-in teachers (LSeg and SAM need checkpoints)
 PAPER = ["experiment=paper/published", "teacher/vl=simulated_lseg", "teacher/instance=simulated_sam"]
 CPU_TRAINER = ["trainer.accelerator=cpu", "trainer.precision=32-true"]  # a smoke run of this script
-
-
-def compose_stage(name: str, overrides: list[str]):
-    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        return compose(config_name=name, overrides=overrides)
 
 
 def tcnn_parity() -> str:
@@ -64,6 +59,12 @@ def last_logged(run: Path, key: str) -> float:
     if not values:
         raise RuntimeError(f"{run / 'csv' / 'metrics.csv'}: no {key} logged (too few steps?)")
     return values[-1]
+
+
+def field_on(run: Path, device: str) -> tuple:
+    """The run's training config, scene and its last checkpoint's module on `device`."""
+    train_cfg, scene, module, _ = load_field(run, "last.ckpt")
+    return train_cfg, scene, module.to(device)
 
 
 def main(argv: list[str]) -> dict | None:
@@ -107,7 +108,7 @@ def main(argv: list[str]) -> dict | None:
             psnr=round(scores["psnr"], 2),
             step_ms=round(last_logged(run, "train/step_ms"), 1),
             peak_memory_mb=round(last_logged(run, "train/peak_memory_mb"), 1),
-            seconds={k: round(v, 3) for k, v in view_seconds(run, args.device).items()},
+            seconds={k: round(v, 3) for k, v in view_seconds(*field_on(run, args.device)).items()},
         )
     rows = {k: v for k, v in figures.items() if k not in ("overrides", "seconds")}
     rows.update(figures["seconds"])

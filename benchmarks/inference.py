@@ -30,11 +30,9 @@ def segment_view(module, frame: int, size: tuple[int, int], prompts, clusters) -
     return time.perf_counter() - start
 
 
-def view_seconds(run: Path, device: str) -> dict[str, float]:
-    """Seconds to render and segment the first held-out view of the run's last checkpoint at the
-    scene's size and at 480x320 (the same camera resampled), on `device`."""
-    train_cfg, scene, module, _ = load_field(run, "last.ckpt")
-    module.to(device)
+def view_seconds(train_cfg, scene, module) -> dict[str, float]:
+    """Seconds to render and segment the first held-out view of a loaded field (on its device) at
+    the scene's size and at 480x320 (the same camera resampled, then restored)."""
     teacher = instantiate(train_cfg.teacher.vl)
     prompts = encode_prompts(prompt_words("classes", scene.classes, None, []), scene.classes, teacher)
     frame = int(scene.split["test"][0])
@@ -43,16 +41,18 @@ def view_seconds(run: Path, device: str) -> dict[str, float]:
     clusters = fit_clusters(feats[:10000], 100, 10, "leaf", {})
     h, w = scene.image_size
     rows = {f"render + segment one view, {w}x{h}": segment_view(module, frame, (h, w), prompts, clusters)}
+    intrinsics = module.intrinsics.clone()
     module.intrinsics[0] *= 480 / w
     module.intrinsics[1] *= 320 / h
     rows["render + segment one view, 480x320"] = segment_view(module, frame, (320, 480), prompts, clusters)
+    module.intrinsics.copy_(intrinsics)
     return rows
 
 
 def main(run_dir: str) -> dict:
     run = resolve_run(run_dir, Path("outputs/train/runs"))
-    rows = view_seconds(run, "cpu")
-    _, scene, module, _ = load_field(run, "last.ckpt")
+    train_cfg, scene, module, _ = load_field(run, "last.ckpt")
+    rows = view_seconds(train_cfg, scene, module)
     rng = np.random.default_rng(0)
     everything = np.concatenate(
         [
