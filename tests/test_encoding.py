@@ -149,6 +149,18 @@ def test_the_compiled_grid_matches_the_torch_path_on_every_configured_layout(lay
     torch.testing.assert_close(copy.deepcopy(enc)(x), fast)  # the slow-center EMA branch is a deep copy
 
 
+def test_the_compiled_kernel_runs_its_loops_on_torchs_threads():
+    # a build without OpenMP runs at::parallel_for on one thread, at half the speed on 2 cores
+    threads = torch.get_num_threads()
+    try:
+        torch.set_num_threads(2)
+        assert native.hash_grid_kernels().loop_threads(8) == 2
+        torch.set_num_threads(1)
+        assert native.hash_grid_kernels().loop_threads(8) == 1
+    finally:
+        torch.set_num_threads(threads)
+
+
 def test_auto_falls_back_to_torch_with_a_warning_and_cpp_says_what_is_missing(monkeypatch):
     native.hash_grid_kernels.cache_clear()
     monkeypatch.setattr(native.shutil, "which", lambda tool: None if tool == "ninja" else "/usr/bin/" + tool)

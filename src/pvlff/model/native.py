@@ -12,8 +12,11 @@ from pathlib import Path
 import torch
 
 SOURCES = Path(__file__).parent / "csrc"
-# -ffp-contract=off: no fused multiply-adds, so that cells and weights are those of the torch path
-CFLAGS = ["-O3", "-ffp-contract=off"]
+# -ffp-contract=off: no fused multiply-adds, so that cells and weights are those of the torch path;
+# -fopenmp: at::parallel_for runs its loop in OpenMP threads only where the extension is compiled
+# with OpenMP (torch's own backend), else on one thread
+CFLAGS = ["-O3", "-ffp-contract=off", "-fopenmp"]
+LDFLAGS = ["-fopenmp"]
 
 
 class NativeBuildError(RuntimeError):
@@ -34,6 +37,6 @@ def hash_grid_kernels():
     # one build per torch release: a library built against another torch does not load
     name = "pvlff_hash_grid_torch_" + "".join(c if c.isalnum() else "_" for c in torch.__version__)
     try:
-        return load(name=name, sources=[str(SOURCES / "hash_grid.cpp")], extra_cflags=CFLAGS)
+        return load(name=name, sources=[str(SOURCES / "hash_grid.cpp")], extra_cflags=CFLAGS, extra_ldflags=LDFLAGS)
     except (OSError, RuntimeError, ImportError) as err:
         raise NativeBuildError(f"building the cpp hash grid from {SOURCES / 'hash_grid.cpp'} failed: {err}") from err

@@ -11,6 +11,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 namespace {
 
@@ -189,7 +190,16 @@ torch::Tensor backward(torch::Tensor grad_out, torch::Tensor points, int64_t row
   return grad;
 }
 
+// Distinct threads that at::parallel_for runs `n` one-item chunks on: 1 where the library was
+// built without OpenMP, whatever torch's thread count (the build's flags are what this checks).
+int64_t loop_threads(int64_t n) {
+  std::vector<char> used(at::get_num_threads(), 0);
+  at::parallel_for(0, n, 1, [&](int64_t, int64_t) { used[at::get_thread_num()] = 1; });
+  return std::count(used.begin(), used.end(), 1);
+}
+
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("forward", &forward, "hash grid forward (CPU)");
   m.def("backward", &backward, "hash grid backward to the table (CPU)");
+  m.def("loop_threads", &loop_threads, "threads of a parallel loop of n items");
 }
