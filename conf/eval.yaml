@@ -11,7 +11,7 @@ checkpoint: last.ckpt  # in <run_dir>/checkpoints, or an absolute path (unused w
 output_dir: ${hydra:runtime.output_dir}
 views: test  # test (held out, the default) or train (the views the published code evaluated)
 seed: 0
-chunk: 4096  # rays (or points) per forward pass
+chunk: 2048  # rays (or points) per forward pass; 2048 rays render a view faster than 4096 on 2 cores, with the same output (benchmarks/RESULTS.md)
 semantics: auto  # auto: score classes when the run's teacher has a text side; true: require it; false: skip
 prompts:
   source: classes  # classes (the scene's class names), file (one prompt a line) or list

@@ -19,6 +19,6 @@ task_name: train
 seed: 0
 cache_root: ${paths.cache_dir}
 ckpt_path: null  # a checkpoint to resume from (same schedule and step count)
-eval_chunk: 4096  # rays per forward pass when rendering whole views
+eval_chunk: 2048  # rays per forward pass when rendering whole views (see chunk in eval.yaml)
 evaluate_after: false  # true: run pvlff-eval on this run when training ends (into <run>/eval/)
 eval_overrides: []  # pvlff-eval settings for that, e.g. "eval_overrides=['panels=false','instances.sample=10000']"
