@@ -84,8 +84,6 @@ void check(const torch::Tensor& points, const torch::Tensor& table) {
 
 }  // namespace
 
-// Features of points [begin, end) at every level; F known at compile time where templated (0: f).
-// Level-outer, so that one level's rows stay in cache across the chunk.
 // The corners of the point `ahead` points on are computed and their rows prefetched while the
 // current point is interpolated: on tables larger than the cache, the random row reads are the cost.
 constexpr int64_t kAhead = 4;
