@@ -42,13 +42,20 @@ RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "min_cluster_size 30": [*TWENTY_K, "instances.min_cluster_size=30"],
     "200k pixels": [*TWENTY_K, "instances.sample=200000"],
 }
-VOTE = ["panoptic_classes=denoised", "denoise=majority", "denoise_min_share=1"]
+MARGINS = (0.05, 0.1, 0.2, 0.3)
+PUBLISHED_VOTE = ["denoise=majority", "denoise_scope=all", "denoise_min_share=1", "denoise_stuff_margin=null"]
+VOTE = ["panoptic_classes=denoised", *PUBLISHED_VOTE]
 FUSIONS = {  # the classes fused with the instances for PQ, and how they are denoised
-    "raw": ["panoptic_classes=raw", "denoise=majority", "denoise_scope=all", "denoise_min_share=1"],
-    "denoised": [*VOTE, "denoise_scope=all"],
+    "raw": ["panoptic_classes=raw", *PUBLISHED_VOTE],
+    "denoised": VOTE,
     "denoised things": [*VOTE, "denoise_scope=things"],
     "similarity things": [*VOTE, "denoise_scope=things", "denoise=similarity"],
-    **{f"denoised share {s}": [*VOTE, "denoise_scope=all", f"denoise_min_share={s}"] for s in (0.1, 0.2, 0.3, 0.4)},
+    **{f"denoised share {s}": [*VOTE, f"denoise_min_share={s}"] for s in (0.1, 0.2, 0.3, 0.4)},
+    **{f"denoised stuff margin {m}": [*VOTE, f"denoise_stuff_margin={m}"] for m in MARGINS},
+    **{
+        f"denoised share 0.1 + stuff margin {m}": [*VOTE, "denoise_min_share=0.1", f"denoise_stuff_margin={m}"]
+        for m in MARGINS
+    },
 }
 COLUMNS = ("mcov", "mwcov", "pq_scene", "pq_things", "pq_stuff", "miou", "miou_denoised")
 

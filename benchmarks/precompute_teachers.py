@@ -53,7 +53,9 @@ def main(scene_dir: Path) -> dict:
                 config_name="precompute", overrides=[f"teacher/{role}={option}", f"cache_root={tmp}", "progress=false"]
             )
             start = time.perf_counter()
-            path = run_teacher(ROLES[role], cfg.teacher[role], scene, cfg, fingerprint)
+            path = run_teacher(
+                ROLES[role], cfg.teacher[role], scene, fingerprint, cfg.cache_root, False, cfg.preview_frames
+            )
             total = time.perf_counter() - start
             meta = json.loads((path / "meta.json").read_text())
             size = sum(p.stat().st_size for p in (path / "frames").iterdir())

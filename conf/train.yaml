@@ -19,6 +19,10 @@ task_name: train
 seed: 0
 cache_root: ${paths.cache_dir}
 ckpt_path: null  # a checkpoint to resume from (same schedule and step count)
+teacher_caches:  # teacher entries the run reads that cache_root lacks
+  compute_missing: true  # computed first, as pvlff-precompute does (atomic; of two jobs that need one entry, one computes and the other waits and reuses it); false: an error naming the entry
+  progress: true
+  preview_frames: 4  # frames shown in a computed entry's preview.png (precompute.yaml's preview_frames)
 eval_chunk: 2048  # rays per forward pass when rendering whole views (see chunk in eval.yaml)
 evaluate_after: false  # true: run pvlff-eval on this run when training ends (into <run>/eval/)
 eval_overrides: []  # pvlff-eval settings for that, e.g. "eval_overrides=['panels=false','instances.sample=10000']"

@@ -8,15 +8,21 @@
 ```
 An entry is built in `<entry>.partial/`, one atomically written file per frame, and renamed
 into place once every frame is there: a folder without `.partial` is complete. An interrupted
-run leaves the partial folder, and the next run computes only the frames it lacks.
+run leaves the partial folder, and the next run computes only the frames it lacks. One
+process at a time builds an entry: `entry_lock` holds `.<entry>.lock` beside it, so a second
+process (another sweep job) waits, then finds the entry complete.
 Readers memory-map one frame at a time, so reading a frame never loads the others.
 """
 
 from __future__ import annotations
 
+import fcntl
 import hashlib
 import json
+import logging
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -26,6 +32,8 @@ from data_modules.atomic import atomic_file
 from data_modules.scene import Scene
 
 KINDS = ("features", "masks")
+
+log = logging.getLogger(__name__)
 
 
 class CacheError(ValueError):
@@ -74,6 +82,24 @@ def open_teacher(cache_root: Path, teacher_cfg: DictConfig | None, role: str, sc
             f"(found: {others or 'none'}); run pvlff-precompute with the same data and teacher settings"
         )
     return (FeatureCache if role == "vl" else MaskCache)(path)
+
+
+@contextmanager
+def entry_lock(path: Path) -> Iterator[None]:
+    """Hold the lock of the entry at `path` (an exclusive flock, released when the process dies),
+    waiting for another process that holds it."""
+    lock_path = Path(path).with_name(f".{Path(path).name}.lock")
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "w") as lock:
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            log.info("%s: another process is computing this entry; waiting for it", path)
+            fcntl.flock(lock, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(lock, fcntl.LOCK_UN)
 
 
 def _read_meta(path: Path) -> dict:

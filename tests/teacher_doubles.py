@@ -1,8 +1,10 @@
-"""Teachers that misbehave on purpose: slow (to interrupt a run) and wrong (to be refused)."""
+"""Teachers that misbehave on purpose: slow (to interrupt a run), held (to be caught mid-way) and
+wrong (to be refused)."""
 
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 from pvlff.teachers.multiscale_segments import MultiScaleSegmenter
 from pvlff.teachers.random_conv import RandomConvFeatures
@@ -15,6 +17,19 @@ class SlowSegmenter(MultiScaleSegmenter):
 
     def __call__(self, frame):
         time.sleep(self.delay)
+        return super().__call__(frame)
+
+
+class HeldSegmenter(MultiScaleSegmenter):
+    """Computes no frame until the file `release` exists."""
+
+    def __init__(self, release: str, **kwargs):
+        super().__init__(**kwargs)
+        self.release = Path(release)
+
+    def __call__(self, frame):
+        while not self.release.exists():
+            time.sleep(0.05)
         return super().__call__(frame)
 
 

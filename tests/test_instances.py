@@ -13,6 +13,7 @@ from pvlff.inference.panoptic import (
     denoise_similarity,
     fuse,
     predict_labels,
+    prompt_margin,
 )
 from pvlff.inference.prompts import Prompts
 
@@ -87,16 +88,16 @@ def test_thing_scope_denoises_thing_pixels_and_leaves_stuff_alone():
     raw_prompt = np.array([0, 0, 2, 2, 2, 3, 1, 1, 1, 1, 2])
     similarity = np.eye(4)[raw_prompt] * 0.5 + 0.1
     segments = np.array([7, 7, 7, 7, 7, 7, 8, 8, 8, 8, 8])
-    every = predict_labels(prompts, similarity, segments, Denoising("majority", "all", 1.0), 0, things)
+    every = predict_labels(prompts, similarity, segments, Denoising("majority", "all", 1.0, None), 0, things)
     np.testing.assert_array_equal(every.semantic, [1, 1, 3, 3, 3, 4, 2, 2, 2, 2, 3])
     np.testing.assert_array_equal(every.denoised, [3, 3, 3, 3, 3, 3, 2, 2, 2, 2, 2])  # the wall became chair
     for method in ("majority", "similarity"):  # scope things: the wall stays wall, the stray pixel floor
-        guarded = predict_labels(prompts, similarity, segments, Denoising(method, "things", 1.0), 0, things)
+        guarded = predict_labels(prompts, similarity, segments, Denoising(method, "things", 1.0, None), 0, things)
         np.testing.assert_array_equal(guarded.denoised, [1, 1, 3, 3, 3, 3, 2, 2, 2, 2, 2], err_msg=method)
     with pytest.raises(ValueError, match="denoise_scope"):
-        Denoising("majority", "stuff", 1.0)
+        Denoising("majority", "stuff", 1.0, None)
     with pytest.raises(ValueError, match="denoise must be"):
-        Denoising("vote", "all", 1.0)
+        Denoising("vote", "all", 1.0, None)
 
 
 def test_a_class_that_holds_a_large_share_of_an_instance_keeps_its_pixels():
@@ -114,10 +115,32 @@ def test_a_class_that_holds_a_large_share_of_an_instance_keeps_its_pixels():
         (0.3, [3, 3, 3, 4, 4, 2, 2, 2, 2, 2]),  # the bed keeps its pixels, the stray chair pixel joins the floor
         (0.1, [3, 3, 3, 4, 4, 2, 2, 2, 2, 3]),  # every class keeps its pixels: the raw classes
     ):
-        pred = predict_labels(prompts, similarity, segments, Denoising("majority", "all", share), 0, things)
+        pred = predict_labels(prompts, similarity, segments, Denoising("majority", "all", share, None), 0, things)
         np.testing.assert_array_equal(pred.denoised, expected, err_msg=str(share))
     with pytest.raises(ValueError, match="min_share"):
-        Denoising("majority", "all", 1.5)
+        Denoising("majority", "all", 1.5, None)
+
+
+def test_a_stuff_pixel_the_field_is_sure_of_keeps_its_class():
+    prompts = Prompts(["wall", "floor", "chair", "bed"], np.array([1, 2, 3, 4]), np.eye(4, dtype=np.float32))
+    things = np.array([False, False, False, True, True])
+    # one chair's instance: four chair pixels, a floor pixel the field is sure of (margin 0.5),
+    # one it is not (floor 0.40 against chair 0.38: margin 0.02) and a bed pixel it is sure of
+    similarity = np.array(
+        [[0.0, 0.0, 0.9, 0.1]] * 4 + [[0.0, 0.6, 0.1, 0.0], [0.0, 0.40, 0.38, 0.0], [0.0, 0.0, 0.1, 0.7]],
+        dtype=np.float32,
+    )
+    segments = np.full(7, 7)
+    np.testing.assert_allclose(prompt_margin(similarity), [0.8] * 4 + [0.5, 0.02, 0.6], atol=1e-6)
+    for margin, expected in (
+        (None, [3, 3, 3, 3, 3, 3, 3]),  # the published vote: every pixel becomes chair
+        (0.1, [3, 3, 3, 3, 2, 3, 3]),  # the sure floor pixel stays floor; the unsure one and the thing take the vote
+        (0.01, [3, 3, 3, 3, 2, 2, 3]),  # both floor pixels are sure enough; the bed pixel is a thing: voted
+    ):
+        pred = predict_labels(prompts, similarity, segments, Denoising("majority", "all", 1.0, margin), 0, things)
+        np.testing.assert_array_equal(pred.denoised, expected, err_msg=str(margin))
+    with pytest.raises(ValueError, match="stuff_margin"):
+        Denoising("majority", "all", 1.0, 3.0)
 
 
 def test_fusion_keeps_instances_on_things_only():

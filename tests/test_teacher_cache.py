@@ -7,6 +7,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -128,7 +129,8 @@ def test_a_teacher_returning_the_wrong_shape_is_named_and_leaves_no_entry(small_
         ValueError, match=r"teacher 'random_conv' on frame 000000 .* expected finite features \[h, w, 64\]"
     ):
         precompute(cfg)
-    assert [p.name.endswith(".partial") for p in (tmp_path / "room-s0").iterdir()] == [True]
+    left = [p.name for p in (tmp_path / "room-s0").iterdir()]  # the partial and the entry's (empty) lock file
+    assert [n.endswith(".partial") for n in left if not n.endswith(".lock")] == [True] and len(left) == 2
 
 
 def test_features_of_differing_sizes_are_refused(small_scene_dir, tmp_path):
@@ -172,4 +174,40 @@ def test_precompute_survives_a_kill_and_resumes(small_scene_dir, small_scene, tm
     masks = MaskCache(entry)
     seg = instantiate(compose_config("precompute", ["teacher/instance=multiscale"]).teacher.instance)
     for i in range(small_scene.num_frames):
+        np.testing.assert_array_equal(masks.frame(i), seg(small_scene.frame(i)))
+
+
+def test_a_second_job_that_needs_the_same_entry_waits_and_reuses_it(small_scene_dir, small_scene, tmp_path):
+    release = tmp_path / "release"
+    args = [
+        f"data.reader.path={small_scene_dir}",
+        f"cache_root={tmp_path}",
+        "~teacher/vl",
+        "teacher/instance=multiscale",
+        "teacher.instance._target_=teacher_doubles.HeldSegmenter",  # computes once `release` exists
+        f"+teacher.instance.release={release}",
+        "progress=false",
+    ]
+    env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent), "PVLFF_OUTPUTS": str(tmp_path / "outputs")}
+    run = dict(env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    first = subprocess.Popen([str(CLI), *args], **run)
+    deadline = time.time() + 120
+    while not list(tmp_path.glob("room-s0/*.partial")) and time.time() < deadline:
+        time.sleep(0.05)
+    second = subprocess.Popen([str(CLI), *args], **run)
+    threading.Timer(90, release.touch).start()  # a job that never waits is not left blocked forever
+    seen = []
+    for line in second.stdout:  # the second job reaches the entry while the first holds it
+        seen.append(line)
+        if "waiting for it" in line:
+            break
+    release.touch()
+    outputs = [first.communicate(timeout=300)[0], "".join(seen) + second.communicate(timeout=300)[0]]
+    assert [p.returncode for p in (first, second)] == [0, 0], outputs
+    assert "wrote" in outputs[0] and "waiting for it" in outputs[1], outputs
+    assert "up to date" in outputs[1] and "wrote" not in outputs[1], outputs  # reused, not computed again
+    (entry,) = [p for p in tmp_path.glob("room-s0/multiscale-*") if p.is_dir()]
+    masks = MaskCache(entry)
+    seg = instantiate(compose_config("precompute", ["teacher/instance=multiscale"]).teacher.instance)
+    for i in (0, small_scene.num_frames - 1):
         np.testing.assert_array_equal(masks.frame(i), seg(small_scene.frame(i)))

@@ -14,7 +14,7 @@ import pytest
 import torch
 
 from conftest import TINY, training_config
-from data_modules.teacher_cache import scene_fingerprint
+from data_modules.teacher_cache import CacheError, scene_fingerprint
 from pvlff.model.build import build_module, open_teachers
 from pvlff.model.module import PanopticFieldModule
 from pvlff.stages.train import train
@@ -235,3 +235,28 @@ def test_a_checkpoint_alone_rebuilds_the_module(small_scene_dir, cache_root, tmp
     for name, value in module.state_dict().items():
         torch.testing.assert_close(value, saved["state_dict"][name], rtol=0, atol=0)
     assert int(module.steps_trained) == 3 and module.poses.abs().sum() > 0  # cameras come from the state dict
+
+
+def test_a_seeded_training_is_the_same_to_the_bit_and_another_seed_is_not(small_scene_dir, cache_root, tmp_path):
+    # past the warm-up, so that the occupancy grid, its sampler and the compiled grid's threads all take part
+    common = ["trainer.max_steps=15", "callbacks.panel.every_n_steps=100"]
+    states = {}
+    for name, seed in (("first", 0), ("again", 0), ("other", 1)):
+        train(training_config(small_scene_dir, cache_root, tmp_path / name, [*common, f"seed={seed}"]))
+        states[name] = torch.load(tmp_path / name / "checkpoints" / "last.ckpt", weights_only=False)["state_dict"]
+    assert states["first"].keys() == states["again"].keys()
+    for key, value in states["first"].items():
+        assert torch.equal(value, states["again"][key]), key
+    assert not torch.equal(states["first"]["field.hhe_1.grid.table"], states["other"]["field.hhe_1.grid.table"])
+
+
+def test_training_computes_the_teacher_entries_it_lacks_unless_told_not_to(small_scene_dir, tmp_path):
+    fresh = tmp_path / "cache"  # no pvlff-precompute ran here
+    refused = ["teacher_caches.compute_missing=false", "trainer.max_steps=2"]
+    with pytest.raises(CacheError, match="no vl cache for teacher 'simulated_lseg'"):
+        train(training_config(small_scene_dir, fresh, tmp_path / "refused", refused))
+    assert not fresh.exists() or not any(fresh.rglob("meta.json"))
+    steps = ["trainer.max_steps=2", "teacher_caches.progress=false"]
+    assert train(training_config(small_scene_dir, fresh, tmp_path / "run", steps))["steps"] == 2
+    entries = sorted(p.name.split("-")[0] for p in (fresh / "room-s0").iterdir() if (p / "meta.json").is_file())
+    assert entries == ["simulated_lseg", "simulated_sam"]

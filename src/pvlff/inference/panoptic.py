@@ -35,6 +35,15 @@ def class_share(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
     return share[inst_idx, semantic.reshape(-1) + 1].reshape(semantic.shape)
 
 
+def prompt_margin(similarity: np.ndarray) -> np.ndarray:
+    """How far the most similar prompt leads the runner-up: similarity [..., P] -> [...]
+    (the whole top similarity with a single prompt)."""
+    if similarity.shape[-1] < 2:
+        return similarity[..., 0]
+    top2 = np.partition(similarity, -2, axis=-1)[..., -2:]
+    return top2[..., 1] - top2[..., 0]
+
+
 def denoise_similarity(similarity: np.ndarray, instance: np.ndarray) -> np.ndarray:
     """Every element of an instance takes the prompt of highest mean similarity over the
     instance. similarity [..., P], instance [...]; returns prompt indices [...]."""
@@ -82,11 +91,16 @@ class Denoising:
     this share of an instance keeps its elements there, and only smaller shares (strays) take the
     instance's class: a cluster that straddles two objects keeps both, where a vote would hand
     the minority's pixels to the majority (1: every element takes the instance's class, as
-    published)."""
+    published). stuff_margin: an element of a raw stuff class whose most similar prompt leads the
+    runner-up by at least this cosine margin keeps its class: a cluster that reaches across a
+    surface cannot take the surface's elements the field is sure of, while unsure ones still take
+    the vote (thing elements are left to min_share: a thing class kept against its instance would
+    make a segment of its own); None: none is kept for its margin (published)."""
 
     method: str
     scope: str
     min_share: float
+    stuff_margin: float | None
 
     def __post_init__(self):
         if self.method not in ("majority", "similarity"):
@@ -95,6 +109,8 @@ class Denoising:
             raise ValueError(f"denoise_scope must be one of {DENOISE_SCOPES}, got {self.scope!r}")
         if not 0.0 <= self.min_share <= 1.0:
             raise ValueError(f"denoise_min_share must lie in [0, 1], got {self.min_share}")
+        if self.stuff_margin is not None and not 0.0 <= self.stuff_margin <= 2.0:
+            raise ValueError(f"denoise_stuff_margin must be null or a cosine margin in [0, 2], got {self.stuff_margin}")
 
 
 def predict_labels(
@@ -121,4 +137,7 @@ def predict_labels(
         denoised = np.where(is_thing(semantic, thing_mask), denoised, semantic)
     if denoising.min_share < 1:
         denoised = np.where(class_share(semantic, segments) >= denoising.min_share, semantic, denoised)
+    if denoising.stuff_margin is not None:
+        sure_stuff = ~is_thing(semantic, thing_mask) & (prompt_margin(similarity) >= denoising.stuff_margin)
+        denoised = np.where(sure_stuff, semantic, denoised)
     return PanopticPrediction(semantic, denoised, segments)

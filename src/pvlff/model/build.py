@@ -31,14 +31,17 @@ def build_module(
     )
 
 
+def teacher_roles(cfg: DictConfig) -> list[str]:
+    """The teacher roles a train config reads: the semantic teacher (vl) and, where the field has
+    an instance head, the mask teacher (instance)."""
+    return ["vl", "instance"] if cfg.model.instance_feature else ["vl"]
+
+
 def open_teachers(cfg: DictConfig, scene: Scene, fingerprint: str) -> tuple[FeatureCache | None, MaskCache | None]:
-    """The cache entries a train config reads: the semantic teacher's features and, where the
-    field has an instance head, the mask teacher's masks (None where there is no such teacher)."""
-    features = open_teacher(cfg.cache_root, cfg.teacher.get("vl"), "vl", scene, fingerprint)
-    wants_masks = cfg.model.instance_feature
-    masks = (
-        open_teacher(cfg.cache_root, cfg.teacher.get("instance"), "instance", scene, fingerprint)
-        if wants_masks
-        else None
-    )
-    return features, masks
+    """The cache entries a train config reads: the semantic teacher's features and the mask
+    teacher's masks (None where there is no such teacher, or the run reads none)."""
+    opened = {
+        role: open_teacher(cfg.cache_root, cfg.teacher.get(role), role, scene, fingerprint)
+        for role in teacher_roles(cfg)
+    }
+    return opened["vl"], opened.get("instance")

@@ -174,7 +174,7 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
 
 def labels(cfg: DictConfig, prompts: Prompts | None, similarity, segments, classes: ClassSet) -> PanopticPrediction:
     """`predict_labels` with the evaluation's denoising settings."""
-    denoising = Denoising(cfg.denoise, cfg.denoise_scope, cfg.denoise_min_share)
+    denoising = Denoising(cfg.denoise, cfg.denoise_scope, cfg.denoise_min_share, cfg.denoise_stuff_margin)
     return predict_labels(prompts, similarity, segments, denoising, classes.void_id, classes.thing_mask)
 
 
@@ -241,6 +241,7 @@ def evaluate(cfg: DictConfig) -> dict:
         "denoise": cfg.denoise,
         "denoise_scope": cfg.denoise_scope,
         "denoise_min_share": cfg.denoise_min_share,
+        "denoise_stuff_margin": cfg.denoise_stuff_margin,
         "panoptic_classes": cfg.panoptic_classes,
         "min_class_fraction": cfg.min_class_fraction,
         "train_overrides": train_overrides(run),

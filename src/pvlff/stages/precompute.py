@@ -16,12 +16,14 @@ from data_modules.atomic import atomic_file
 from data_modules.scene import Scene
 from data_modules.teacher_cache import (
     CacheError,
+    entry_lock,
     open_writer,
     pack_masks,
     scene_fingerprint,
     teacher_entry,
     unpack_masks,
 )
+from pvlff.model.build import teacher_roles
 from pvlff.viz.teacher_preview import write_teacher_preview
 
 log = logging.getLogger(__name__)
@@ -41,9 +43,19 @@ def _checked(kind: str, output: np.ndarray, teacher, scene: Scene, index: int) -
     return pack_masks(output)
 
 
-def run_teacher(kind: str, teacher_cfg: DictConfig, scene: Scene, cfg: DictConfig, fingerprint: str) -> Path:
-    """Compute the frames a teacher's entry lacks, then finish the entry with its picture."""
-    path, identity = teacher_entry(Path(cfg.cache_root), scene, teacher_cfg, fingerprint)
+def run_teacher(
+    kind: str, teacher_cfg: DictConfig, scene: Scene, fingerprint: str, cache_root: Path, progress: bool, previews: int
+) -> Path:
+    """Compute the frames a teacher's entry lacks, then finish the entry with its picture (`previews`
+    frames shown); one process at a time (others wait, then reuse the entry)."""
+    path, identity = teacher_entry(Path(cache_root), scene, teacher_cfg, fingerprint)
+    with entry_lock(path):
+        return _fill_entry(kind, teacher_cfg, scene, path, identity, progress, previews)
+
+
+def _fill_entry(
+    kind: str, teacher_cfg: DictConfig, scene: Scene, path: Path, identity: dict, progress: bool, previews: int
+) -> Path:
     writer = open_writer(path, {"kind": kind, **identity})
     if writer is None:
         log.info("%s: up to date (%s)", teacher_cfg.name, path)
@@ -59,7 +71,7 @@ def run_teacher(kind: str, teacher_cfg: DictConfig, scene: Scene, cfg: DictConfi
     teacher = instantiate(teacher_cfg)
     teacher.prepare(scene)
     start = time.perf_counter()
-    for i in tqdm(todo, desc=f"{teacher.name} ({kind})", unit="frame", disable=not cfg.progress):
+    for i in tqdm(todo, desc=f"{teacher.name} ({kind})", unit="frame", disable=not progress):
         writer.write(i, _checked(kind, teacher(scene.frame(i)), teacher, scene, i))
     seconds = time.perf_counter() - start
 
@@ -75,7 +87,7 @@ def run_teacher(kind: str, teacher_cfg: DictConfig, scene: Scene, cfg: DictConfi
     else:
         counts = [len(writer.read(i)) for i in range(scene.num_frames)]
         extra = {"image_size": list(scene.image_size), "masks_per_frame": counts}
-    shown = np.linspace(0, scene.num_frames - 1, min(cfg.preview_frames, scene.num_frames)).round().astype(int)
+    shown = np.linspace(0, scene.num_frames - 1, min(previews, scene.num_frames)).round().astype(int)
     outputs = {int(i): _unpacked(kind, writer.read(i), scene) for i in shown}
     with atomic_file(writer.partial / "preview.png") as tmp:
         write_teacher_preview(scene, kind, outputs, teacher, tmp)
@@ -99,7 +111,23 @@ def precompute(cfg: DictConfig) -> dict[str, Path]:
     for role, kind in ROLES.items():
         teacher_cfg = cfg.teacher.get(role)
         if teacher_cfg is not None:
-            entries[role] = run_teacher(kind, teacher_cfg, scene, cfg, fingerprint)
+            entries[role] = run_teacher(
+                kind, teacher_cfg, scene, fingerprint, cfg.cache_root, cfg.progress, cfg.preview_frames
+            )
     if not entries:
         raise CacheError("no teacher configured: set teacher/vl=... and/or teacher/instance=...")
     return entries
+
+
+def compute_missing_teachers(cfg: DictConfig, scene: Scene, fingerprint: str) -> None:
+    """Before training (`cfg`: a train config): compute each teacher entry the run reads that is
+    not in the cache yet, as pvlff-precompute does; entries already there are left alone."""
+    for role in teacher_roles(cfg):
+        teacher_cfg = cfg.teacher.get(role)
+        if teacher_cfg is None:
+            continue
+        path, _ = teacher_entry(Path(cfg.cache_root), scene, teacher_cfg, fingerprint)
+        if not path.is_dir():
+            log.info("%s: not cached yet for %s; computing it now", teacher_cfg.name, scene.name)
+            c = cfg.teacher_caches
+            run_teacher(ROLES[role], teacher_cfg, scene, fingerprint, cfg.cache_root, c.progress, c.preview_frames)

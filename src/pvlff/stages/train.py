@@ -24,6 +24,7 @@ from pvlff.config import compose_stage, instantiate_group
 from pvlff.model.build import build_module, open_teachers
 from pvlff.model.losses import psnr
 from pvlff.model.module import PanopticFieldModule
+from pvlff.stages.precompute import compute_missing_teachers
 
 log = logging.getLogger(__name__)
 
@@ -86,6 +87,8 @@ def train(cfg: DictConfig) -> dict:
     L.seed_everything(cfg.seed, workers=True)
     scene: Scene = instantiate(cfg.data.reader)
     fingerprint = scene_fingerprint(scene)
+    if cfg.teacher_caches.compute_missing:
+        compute_missing_teachers(cfg, scene, fingerprint)
     features, masks = open_teachers(cfg, scene, fingerprint)
     module = build_module(cfg, scene, fingerprint, features, masks)
     sampler = RayBatchSampler(scene, features, masks, RaySettings(**cfg.data.rays), scene.split["train"], fingerprint)
