@@ -19,6 +19,7 @@ task_name: train
 seed: 0
 cache_root: ${paths.cache_dir}
 ckpt_path: null  # a checkpoint to resume from (same schedule and step count)
+resume: true  # a run folder that holds this run already (same settings): finished there -> skipped, interrupted -> resumed from its last.ckpt; a killed sweep started again with the same hydra.sweep.dir does what is left. false: train from scratch
 teacher_caches:  # teacher entries the run reads that cache_root lacks
   compute_missing: true  # computed first, as pvlff-precompute does (atomic; of two jobs that need one entry, one computes and the other waits and reuses it); false: an error naming the entry
   progress: true

@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import struct
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -75,6 +77,43 @@ def test_a_failed_job_is_recorded_and_the_sweep_goes_on(small_scene_dir, cache_r
     assert (multirun / "1" / "eval" / "metrics.json").is_file()
     rows = table_of(multirun, tmp_path)
     assert len(rows) == 2 and "0: ValueError: semantic_rendering must be" in rows[0][-1] and rows[1][-1] == ""
+
+
+@pytest.mark.slow
+def test_a_killed_sweep_started_again_skips_finished_jobs_and_resumes_the_rest(small_scene_dir, cache_root, tmp_path):
+    folder = tmp_path / "sweep"
+    args = ["-m", f"data.reader.path={small_scene_dir}", f"cache_root={cache_root}", *TINY, "trainer.max_steps=60"]
+    args += ["callbacks.checkpoint.every_n_train_steps=10", "callbacks.panel.every_n_steps=1000", "seed=0,1"]
+    args += ["evaluate_after=true", "eval_overrides=['panels=false','points=false']", f"hydra.sweep.dir={folder}"]
+    cli = Path(sys.executable).parent / "pvlff-train"
+    env = {**os.environ, "PVLFF_OUTPUTS": str(tmp_path)}
+    first = subprocess.Popen([str(cli), *args], env=env, start_new_session=True, stdout=subprocess.DEVNULL,
+                             stderr=subprocess.DEVNULL)  # fmt: skip
+    deadline = time.time() + 600
+    while not (folder / "1" / "checkpoints" / "step-10.ckpt").is_file() and time.time() < deadline:
+        assert first.poll() is None, "the sweep ended before it could be killed"
+        time.sleep(0.02)
+    os.killpg(first.pid, signal.SIGKILL)  # mid-way through job 1's training; job 0 has finished
+    first.wait()
+    assert (folder / "0" / "eval" / "metrics.json").is_file() and not (folder / "1" / "metrics.json").exists()
+    stamp = (folder / "0" / "eval" / "metrics.json").stat().st_mtime_ns
+    again = console("pvlff-train", args, tmp_path)
+    log = again.stdout + again.stderr
+    assert f"{folder / '0'}: this run finished here already; skipped" in log
+    assert f"{folder / '1'}: resuming the interrupted run from {folder / '1' / 'checkpoints'}/" in log
+    assert (folder / "0" / "eval" / "metrics.json").stat().st_mtime_ns == stamp  # not trained or scored again
+    assert json.loads((folder / "1" / "metrics.json").read_text())["steps"] == 60
+    assert (folder / "1" / "eval" / "metrics.json").is_file()
+    rows = table_of(folder, tmp_path)
+    assert len(rows) == 1 and rows[0][-1] == ""  # both seeds of one row, no failure
+
+
+def test_a_run_folder_holding_a_run_of_other_settings_is_refused(small_scene_dir, cache_root, tmp_path):
+    train(training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=2"]))
+    with pytest.raises(ValueError, match=rf"{tmp_path}: holds a run of other settings \(differing: \['max_steps'\]\)"):
+        train(training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=3"]))
+    assert train(training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=3", "resume=false"]))
+    assert json.loads((tmp_path / "run_settings.json").read_text())["max_steps"] == 3  # the folder's run now
 
 
 def wandb_records(path: Path) -> tuple[dict, set[str]]:

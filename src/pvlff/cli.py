@@ -23,10 +23,11 @@ def _run(config_name: str, stage) -> None:
         if hydra_cfg.mode != RunMode.MULTIRUN:
             stage(cfg)
             return
+        failed = Path(hydra_cfg.runtime.output_dir) / "FAILED.txt"
+        failed.unlink(missing_ok=True)  # a job run again (a sweep resumed) fails or not afresh
         try:  # one failed job of a sweep must not stop the others: it leaves FAILED.txt instead
             stage(cfg)
         except Exception:
-            failed = Path(hydra_cfg.runtime.output_dir) / "FAILED.txt"
             failed.write_text(traceback.format_exc())
             log.exception("job %s failed (%s); the sweep goes on", hydra_cfg.job.num, failed)
 

@@ -15,6 +15,7 @@ from hydra.utils import instantiate
 from omegaconf import DictConfig, OmegaConf
 from tqdm import tqdm
 
+from data_modules.atomic import atomic_file
 from data_modules.classes import ClassSet
 from data_modules.label_colors import class_colors, instance_colors
 from data_modules.ply import write_ply
@@ -246,14 +247,15 @@ def evaluate(cfg: DictConfig) -> dict:
         "min_class_fraction": cfg.min_class_fraction,
         "train_overrides": train_overrides(run),
     }
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=1))
     table = metrics_table(metrics)
     per_class = f"Per class, rendered views (PQ^scene unfiltered):\n\n{per_class_table(metrics)}"
     (out_dir / "metrics.md").write_text(f"{table}\n\n{per_class}\n")
-    log.info("metrics of %s (%d %s views) in %s", scene.name, len(frames), cfg.views, out_dir / "metrics.md")
     print(table)
     if cfg.panels:
         write_panels(out_dir, scene, frames, views, pred, clusters, leaf)
+    with atomic_file(out_dir / "metrics.json") as tmp:  # last: an evaluation with metrics.json is complete
+        tmp.write_text(json.dumps(metrics, indent=1))
+    log.info("metrics of %s (%d %s views) in %s", scene.name, len(frames), cfg.views, out_dir / "metrics.md")
     return metrics
 
 

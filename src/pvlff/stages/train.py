@@ -17,6 +17,7 @@ from lightning.pytorch.loggers import WandbLogger
 from lightning.pytorch.plugins.environments import SLURMEnvironment
 from omegaconf import DictConfig, OmegaConf
 
+from data_modules.atomic import atomic_file
 from data_modules.ray_batches import RayBatchSampler, RayDataModule, RaySettings
 from data_modules.scene import Scene
 from data_modules.teacher_cache import scene_fingerprint
@@ -25,6 +26,7 @@ from pvlff.model.build import build_module, open_teachers
 from pvlff.model.losses import psnr
 from pvlff.model.module import PanopticFieldModule
 from pvlff.stages.precompute import compute_missing_teachers
+from pvlff.stages.resume import claim_folder, finished_scores, last_checkpoint
 
 log = logging.getLogger(__name__)
 
@@ -81,9 +83,32 @@ def trainer_plugins() -> list:
     return []
 
 
+def previous_run(cfg: DictConfig) -> tuple[dict | None, str | None]:
+    """What the run folder holds of this run already (with `resume`): its scores where it finished
+    there (else None), and the checkpoint to train from (`ckpt_path`, or an interrupted run's)."""
+    root = Path(cfg.trainer.default_root_dir)
+    settings = {**run_settings(cfg), "evaluate_after": cfg.evaluate_after, "eval": list(cfg.eval_overrides)}
+    claim_folder(root, settings, replace=not cfg.resume)
+    if not cfg.resume:
+        return None, cfg.ckpt_path
+    done = finished_scores(root, cfg.evaluate_after)
+    if done is not None:
+        log.info("%s: this run finished here already; skipped (resume=false trains it again)", root)
+        return done, None
+    checkpoint = cfg.callbacks.get("checkpoint")
+    found = last_checkpoint(Path(checkpoint.dirpath)) if checkpoint is not None and cfg.ckpt_path is None else None
+    if found is None:
+        return None, cfg.ckpt_path
+    log.info("%s: resuming the interrupted run from %s", root, found)
+    return None, str(found)
+
+
 def train(cfg: DictConfig) -> dict:
     """Fit the field of `cfg` and return its held-out scores (also written to metrics.json; empty on
     DDP ranks other than the first)."""
+    done, ckpt_path = previous_run(cfg)
+    if done is not None:
+        return done
     L.seed_everything(cfg.seed, workers=True)
     scene: Scene = instantiate(cfg.data.reader)
     fingerprint = scene_fingerprint(scene)
@@ -104,16 +129,16 @@ def train(cfg: DictConfig) -> dict:
         raise ValueError(
             f"trainer.precision={trainer.precision} is for CUDA; on CPU the field trains in fp32 (32-true)"
         )
-    trainer.fit(module, datamodule=RayDataModule(sampler, cfg.data.num_workers, cfg.seed), ckpt_path=cfg.ckpt_path)
+    trainer.fit(module, datamodule=RayDataModule(sampler, cfg.data.num_workers, cfg.seed), ckpt_path=ckpt_path)
     if not trainer.is_global_zero:  # the first DDP rank scores and writes
         return {}
     scores = held_out_scores(module, scene, cfg.eval_chunk)
     scores["steps"] = int(trainer.global_step)
-    root = Path(trainer.default_root_dir)
-    out = root / "metrics.json"
-    out.write_text(json.dumps(scores, indent=1))
+    out = Path(trainer.default_root_dir) / "metrics.json"
     if cfg.evaluate_after:
-        scores["eval"] = evaluate_run(root, list(cfg.eval_overrides))
+        scores["eval"] = evaluate_run(out.parent, list(cfg.eval_overrides))
+    with atomic_file(out) as tmp:  # last: a folder with metrics.json (and eval/ where asked) holds a finished run
+        tmp.write_text(json.dumps({k: v for k, v in scores.items() if k != "eval"}, indent=1))
     finish_loggers(trainer, scores)
     log.info(
         "held-out PSNR %.2f dB, depth L1 %.3f m after %d steps (%s)",
