@@ -41,6 +41,8 @@ RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "published, 100k pixels": [*TWENTY_K, *PUBLISHED, "instances.sample=100000"],
     "min_cluster_size 30": [*TWENTY_K, "instances.min_cluster_size=30"],
     "200k pixels": [*TWENTY_K, "instances.sample=200000"],
+    "eom, 100k pixels": [*TWENTY_K, "instances.sample=100000", "instances.selection=eom"],
+    "100k pixels, level 1": [*TWENTY_K, "instances.sample=100000", "instances.level=1"],
 }
 MARGINS = (0.05, 0.1, 0.2, 0.3)
 PUBLISHED_VOTE = ["denoise=majority", "denoise_scope=all", "denoise_min_share=1", "denoise_stuff_margin=null"]
