@@ -55,8 +55,8 @@ def main(argv: list[str]) -> dict:
                 start = time.perf_counter()
                 run = Path(tmp) / f"{backend}-{seed}"
                 metrics = train_and_score(
-                    scene_dir, cache, run, [*args.overrides, f"model.hash_backend={backend}", f"seed={seed}"]
-                )
+                    scene_dir, cache, run, [*args.overrides, f"model.hash_backend={backend}", f"seed={seed}"], []
+                )  # the evaluation's own clustering, as in the runs recorded in RESULTS.md
                 minutes = (time.perf_counter() - start) / 60
                 runs.append({"backend": backend, "seed": seed, **scores(run, metrics, minutes)})
                 print(runs[-1], flush=True)

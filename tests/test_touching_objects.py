@@ -29,9 +29,12 @@ def test_the_scene_has_two_touching_chairs(two_chairs):
 
 @pytest.mark.slow
 def test_the_instance_field_keeps_two_touching_chairs_apart(two_chairs, tmp_path):
-    metrics = train_and_score(*two_chairs, tmp_path / "run", [])
+    # excess-of-mass selection keeps the largest clusters that hold: it merges the two chairs
+    # unless F_I parts them, where leaves also split a chair into pieces (5 segments for 2 chairs,
+    # mCov 44.7, on one machine's draw), which is not what this test is about
+    metrics = train_and_score(*two_chairs, tmp_path / "run", [], ["instances.selection=eom"])
     chair = metrics["per_class"]["chair"]
     # one segment over both chairs covers them at mCov 50 at best (|A| / |A u B| and |B| / |A u B|
-    # average to 1/2), so above it the instances tell the touching chairs apart (58 when written)
+    # average to 1/2), so above it the instances tell the touching chairs apart (70.1 when written)
     assert chair["mcov"] >= 55.0, chair
-    assert metrics["thing_instances"]["predicted"] >= 2, metrics["thing_instances"]
+    assert chair["tp"] == 2, chair  # each chair matched by a segment of its own

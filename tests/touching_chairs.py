@@ -53,8 +53,9 @@ def make_scene(out: Path) -> tuple[Path, Path]:
     return scene_dir, cache
 
 
-def train_and_score(scene_dir: Path, cache: Path, run: Path, overrides: list[str]) -> dict:
-    """Train on the scene into run (TRAINING, then overrides) and return pvlff-eval's metrics."""
+def train_and_score(scene_dir: Path, cache: Path, run: Path, overrides: list[str], clustering: list[str]) -> dict:
+    """Train on the scene into run (TRAINING, then overrides) and return pvlff-eval's metrics (its
+    defaults, then `clustering`)."""
     cfg = compose_config(
         "train",
         [
@@ -72,5 +73,5 @@ def train_and_score(scene_dir: Path, cache: Path, run: Path, overrides: list[str
     train(cfg)
     (run / ".hydra").mkdir()
     OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
-    eval_overrides = ["instances.min_cluster_size=50", "points=false", "panels=false"]
+    eval_overrides = ["instances.min_cluster_size=50", "points=false", "panels=false", *clustering]
     return evaluate(compose_config("eval", [f"run_dir={run}", f"output_dir={run / 'eval'}", *eval_overrides]))
