@@ -69,6 +69,12 @@ def teacher_entry(cache_root: Path, scene: Scene, teacher_cfg: DictConfig, finge
     return entry_path(cache_root, scene.name, teacher_cfg.name, settings, fingerprint), identity
 
 
+def teacher_roles(cfg: DictConfig) -> list[str]:
+    """The teacher roles a train config reads: the semantic teacher (vl) and, where the field has
+    an instance head, the mask teacher (instance)."""
+    return ["vl", "instance"] if cfg.model.instance_feature else ["vl"]
+
+
 def open_teacher(cache_root: Path, teacher_cfg: DictConfig | None, role: str, scene: Scene, fingerprint: str):
     """The cache entry of a teacher (`role`: vl or instance), None without a teacher, or a clear
     error if it was never computed."""

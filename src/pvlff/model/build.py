@@ -7,7 +7,7 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from data_modules.scene import Scene
-from data_modules.teacher_cache import FeatureCache, MaskCache, open_teacher
+from data_modules.teacher_cache import FeatureCache, MaskCache, open_teacher, teacher_roles
 from pvlff.model.bounds import SceneCube
 from pvlff.model.module import PanopticFieldModule
 
@@ -29,12 +29,6 @@ def build_module(
         intrinsics=torch.from_numpy(scene.intrinsics),
         poses=torch.from_numpy(scene.poses),
     )
-
-
-def teacher_roles(cfg: DictConfig) -> list[str]:
-    """The teacher roles a train config reads: the semantic teacher (vl) and, where the field has
-    an instance head, the mask teacher (instance)."""
-    return ["vl", "instance"] if cfg.model.instance_feature else ["vl"]
 
 
 def open_teachers(cfg: DictConfig, scene: Scene, fingerprint: str) -> tuple[FeatureCache | None, MaskCache | None]:

@@ -21,9 +21,9 @@ from data_modules.teacher_cache import (
     pack_masks,
     scene_fingerprint,
     teacher_entry,
+    teacher_roles,
     unpack_masks,
 )
-from pvlff.model.build import teacher_roles
 from pvlff.viz.teacher_preview import write_teacher_preview
 
 log = logging.getLogger(__name__)
