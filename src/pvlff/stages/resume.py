@@ -6,12 +6,9 @@ is left."""
 from __future__ import annotations
 
 import json
-import logging
 from pathlib import Path
 
 from data_modules.atomic import atomic_file
-
-log = logging.getLogger(__name__)
 
 SETTINGS_FILE = "run_settings.json"  # what the folder's run is of, written when it starts
 
