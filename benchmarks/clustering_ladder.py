@@ -29,10 +29,12 @@ from pvlff.stages.evaluate import load_field, render_views, segment_views, seman
 TWENTY_K = [  # the clustering until issue 15
     "instances.sample=20000",
     "instances.selection=leaf",
+    "instances.epsilon=0",
     "instances.min_samples=10",
     "instances.min_cluster_size=100",
 ]
 PUBLISHED = ["instances.selection=eom", "instances.min_samples=100"]
+EPSILONS = (0.01, 0.015, 0.02, 0.03)
 RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "leaf, min_samples 10, 20k pixels": TWENTY_K,
     "100k pixels": [*TWENTY_K, "instances.sample=100000"],
@@ -43,6 +45,7 @@ RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "200k pixels": [*TWENTY_K, "instances.sample=200000"],
     "eom, 100k pixels": [*TWENTY_K, "instances.sample=100000", "instances.selection=eom"],
     "100k pixels, level 1": [*TWENTY_K, "instances.sample=100000", "instances.level=1"],
+    **{f"100k pixels, epsilon {e}": [*TWENTY_K, "instances.sample=100000", f"instances.epsilon={e}"] for e in EPSILONS},
 }
 MARGINS = (0.05, 0.1, 0.2, 0.3)
 PUBLISHED_VOTE = ["denoise=majority", "denoise_scope=all", "denoise_min_share=1", "denoise_stuff_margin=null"]

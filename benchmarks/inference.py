@@ -38,7 +38,7 @@ def view_seconds(train_cfg, scene, module) -> dict[str, float]:
     frame = int(scene.split["test"][0])
     with torch.no_grad():
         feats = module.render_image(frame, scene.image_size, 4096)["instance"].numpy().reshape(-1, 8)
-    clusters = fit_clusters(feats[:10000], 100, 10, "leaf", {})
+    clusters = fit_clusters(feats[:10000], 100, 10, "leaf", 0.0, {})
     h, w = scene.image_size
     rows = {f"render + segment one view, {w}x{h}": segment_view(module, frame, (h, w), prompts, clusters)}
     intrinsics = module.intrinsics.clone()
@@ -65,7 +65,7 @@ def main(run_dir: str) -> dict:
         for _ in range(3):  # median of three subsamples: HDBSCAN's time depends on the sample
             sample = everything[rng.choice(len(everything), n, replace=False)]
             start = time.perf_counter()
-            fit_clusters(sample, 100, 10, "leaf", {})
+            fit_clusters(sample, 100, 10, "leaf", 0.0, {})
             times.append(time.perf_counter() - start)
         rows[f"HDBSCAN (min_cluster_size 100, min_samples 10), {n} features"] = float(np.median(times))
     if scene.points is not None:

@@ -28,7 +28,7 @@ def nested_blobs(seed: int = 0) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def clusters():
-    return fit_clusters(nested_blobs(), 100, 10, "leaf", {"test": 1})
+    return fit_clusters(nested_blobs(), 100, 10, "leaf", 0.0, {"test": 1})
 
 
 def test_leaves_are_the_four_clusters_and_the_next_level_the_two_groups(clusters):
@@ -64,10 +64,10 @@ def test_saved_clusters_are_reused_only_with_the_same_settings(clusters, tmp_pat
 
 
 def test_clustering_is_deterministic_and_refuses_too_few_points():
-    a, b = (fit_clusters(nested_blobs(), 100, 10, "leaf", {}) for _ in range(2))
+    a, b = (fit_clusters(nested_blobs(), 100, 10, "leaf", 0.0, {}) for _ in range(2))
     np.testing.assert_array_equal(a.centres, b.centres)
     with pytest.raises(ValueError, match="cannot form clusters"):
-        fit_clusters(nested_blobs()[:150], 100, 10, "leaf", {})
+        fit_clusters(nested_blobs()[:150], 100, 10, "leaf", 0.0, {})
 
 
 def test_majority_and_similarity_denoising_inside_instances():
@@ -154,7 +154,7 @@ def test_excess_of_mass_selects_the_groups_where_leaf_selects_their_parts():
     centres = np.array([[1, 0, 0, 0], [1, 0.15, 0, 0], [0, 0, 1, 0], [0, 0, 1, 0.15]], float)
     x = np.concatenate([c + 0.03 * rng.normal(size=(1000, 4)) for c in centres])
     x /= np.linalg.norm(x, axis=1, keepdims=True)
-    leaf, eom = (fit_clusters(x, 100, 100, selection, {}) for selection in ("leaf", "eom"))
+    leaf, eom = (fit_clusters(x, 100, 100, selection, 0.0, {}) for selection in ("leaf", "eom"))
     assert len(leaf.centres) == 4 and len(eom.centres) == 2
     # each selected group is the tree node whose children are two of the leaves
     assert sorted(eom.leaf_node.tolist()) == sorted(set(leaf.parent[leaf.leaf_node].tolist()))
@@ -162,4 +162,24 @@ def test_excess_of_mass_selects_the_groups_where_leaf_selects_their_parts():
     pairs = set(zip(eom.segments(eom.assign(x), 0).tolist(), truth.tolist(), strict=True))
     assert len(pairs) == 2
     with pytest.raises(ValueError, match="instances.selection must be leaf or eom"):
-        fit_clusters(x, 100, 100, "dbscan", {})
+        fit_clusters(x, 100, 100, "dbscan", 0.0, {})
+
+
+def test_epsilon_keeps_one_cluster_for_what_splits_at_a_short_distance_and_parts_the_rest():
+    rng = np.random.default_rng(0)
+    # one object whose halves split at a short feature distance, and two objects far from it
+    centres = np.array([[1, 0, 0, 0], [1, 0.08, 0, 0], [0, 0, 1, 0], [0, 1, 0, 0]], float)
+    x = np.concatenate([c + 0.02 * rng.normal(size=(1000, 4)) for c in centres])
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    leaves = fit_clusters(x, 100, 10, "leaf", 0.0, {})
+    merged = fit_clusters(x, 100, 10, "leaf", 0.05, {})
+    assert len(leaves.centres) == 4 and len(merged.centres) == 3
+    # the kept cluster is the tree node above the two halves' leaves
+    halves = leaves.assign(np.array([[1, 0, 0, 0], [1, 0.08, 0, 0]]) / np.array([[1], [np.hypot(1, 0.08)]]))
+    assert leaves.parent[leaves.leaf_node[halves[0]]] == leaves.parent[leaves.leaf_node[halves[1]]]
+    assert set(leaves.parent[leaves.leaf_node[halves]].tolist()) <= set(merged.leaf_node.tolist())
+    truth = np.repeat([0, 0, 1, 2], 1000)
+    pairs = set(zip(merged.segments(merged.assign(x), 0).tolist(), truth.tolist(), strict=True))
+    assert len(pairs) == 3  # the halves one instance, the far objects one each
+    with pytest.raises(ValueError, match="instances.epsilon must be >= 0"):
+        fit_clusters(x, 100, 10, "leaf", -0.1, {})

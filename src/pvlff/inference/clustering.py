@@ -105,19 +105,29 @@ def common_ancestor(nodes: np.ndarray, parent: np.ndarray) -> int:
 
 
 def fit_clusters(
-    features: np.ndarray, min_cluster_size: int, min_samples: int, selection: str, settings: dict
+    features: np.ndarray,
+    min_cluster_size: int,
+    min_samples: int,
+    selection: str,
+    epsilon: float,
+    settings: dict,
 ) -> InstanceClusters:
     """Cluster unit features [P, D] with HDBSCAN and keep its tree of clusters; `selection` is
     HDBSCAN's cluster selection: leaf (the finest clusters) or eom (excess of mass, the library's
-    default and the published code's)."""
+    default and the published code's); `epsilon` is its cluster_selection_epsilon: a selected
+    cluster that split from its sibling at a (mutual reachability) distance below it is replaced
+    by the ancestor that split at epsilon or more (0: none replaced)."""
     if len(features) < 2 * min_cluster_size:
         raise ValueError(f"{len(features)} features cannot form clusters of at least {min_cluster_size}")
     if selection not in ("leaf", "eom"):
         raise ValueError(f"instances.selection must be leaf or eom, got {selection!r}")
+    if epsilon < 0:
+        raise ValueError(f"instances.epsilon must be >= 0, got {epsilon}")
     clusterer = hdbscan.HDBSCAN(
         min_cluster_size=min_cluster_size,
         min_samples=min_samples,
         cluster_selection_method=selection,
+        cluster_selection_epsilon=float(epsilon),
         prediction_data=True,  # for the exemplars
         allow_single_cluster=True,
     ).fit(features.astype(np.float64))

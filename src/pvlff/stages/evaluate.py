@@ -153,6 +153,7 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
         "min_cluster_size": int(c.min_cluster_size),
         "min_samples": int(c.min_samples),
         "selection": str(c.selection),
+        "epsilon": float(c.epsilon),
         "seed": int(cfg.seed),
     }
     saved = None if c.refit else InstanceClusters.load(path, settings)
@@ -161,7 +162,7 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
         return saved
     rng = np.random.default_rng(cfg.seed)
     sample = features[rng.choice(len(features), min(len(features), c.sample), replace=False)]
-    clusters = fit_clusters(sample, c.min_cluster_size, c.min_samples, c.selection, settings)
+    clusters = fit_clusters(sample, c.min_cluster_size, c.min_samples, c.selection, c.epsilon, settings)
     clusters.save(path)
     log.info(
         "%d instance clusters (%d levels) from %d features -> %s",
