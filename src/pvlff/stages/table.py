@@ -1,5 +1,7 @@
 """The table stage: collect every job of a pvlff-train multirun (its config and its evaluation)
-into the paper's Table III layout, as markdown and LaTeX, with the mean and spread over seeds."""
+into the paper's Table III layout, as markdown and LaTeX, with the mean and spread over seeds;
+under it the paper's own comparisons beside ours (a grid of conf/ablation rows) and the per-scene
+table of Tables I and II (a grid swept over data.scene)."""
 
 from __future__ import annotations
 
@@ -9,6 +11,8 @@ from pathlib import Path
 
 import numpy as np
 from omegaconf import DictConfig, OmegaConf
+
+from pvlff.stages import table_claims, table_scenes
 
 log = logging.getLogger(__name__)
 
@@ -32,6 +36,7 @@ def read_job(job: Path) -> dict:
         "job": job.name,
         "overrides": [o for o in overrides if not o.startswith("seed=")],
         "seed": int(cfg.seed),
+        "scene": str(cfg.data.scene),
         "switches": [bool(cfg.model[key]) for _, key in SWITCHES] + [bool(cfg.model.slow_center.enabled)],
         "teacher": vl.name if vl is not None else "none",
         "metrics": None if failed else json.loads(metrics_path.read_text()),
@@ -47,15 +52,13 @@ def collect(multirun: Path) -> list[dict]:
     return [read_job(j) for j in sorted(jobs, key=lambda p: int(p.name) if p.name.isdigit() else p.name)]
 
 
-def _cell(values: list[float | None], latex: bool) -> str:
+def _cell(values: list[float | None]) -> str:
     """Mean (and spread over seeds) of a score; '–' where not predicted."""
     known = [v for v in values if v is not None]
     if not known:
-        return "--" if latex else "–"
+        return "–"
     mean = float(np.mean(known))
-    if len(known) == 1:
-        return f"{mean:.1f}"
-    return f"{mean:.1f} $\\pm$ {float(np.std(known)):.1f}" if latex else f"{mean:.1f} ± {float(np.std(known)):.1f}"
+    return f"{mean:.1f}" if len(known) == 1 else f"{mean:.1f} ± {float(np.std(known)):.1f}"
 
 
 def rows(jobs: list[dict]) -> list[dict]:
@@ -68,7 +71,8 @@ def rows(jobs: list[dict]) -> list[dict]:
     return [{"name": name, "jobs": members} for name, members in grouped.items()]
 
 
-def render(jobs: list[dict], latex: bool) -> str:
+def grid_lines(jobs: list[dict], latex: bool) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of the Table III grid."""
     mark = ("\\checkmark", "") if latex else ("✓", "")
     head = ["Row"] + [t for t, _ in SWITCHES] + ["Slow center", "Teacher"]
     for title, _, denoised in SCORES:
@@ -80,18 +84,48 @@ def render(jobs: list[dict], latex: bool) -> str:
         done = [j["metrics"] for j in row["jobs"] if j["metrics"] is not None]
         cells = [row["name"]] + [mark[0] if on else mark[1] for on in first["switches"]] + [first["teacher"]]
         for _, key, denoised in SCORES:
-            text = _cell([m.get(key) for m in done], latex)
-            cells.append(f"{text} ({_cell([m.get(denoised) for m in done], latex)})" if denoised else text)
+            text = _cell([m.get(key) for m in done])
+            cells.append(f"{text} ({_cell([m.get(denoised) for m in done])})" if denoised else text)
         failed = [f"{j['job']}: {j['failure']}" for j in row["jobs"] if j["metrics"] is None]
         cells += [str(len(row["jobs"])), "; ".join(failed) if failed else ""]
         lines.append(cells)
+    return head, lines
+
+
+def render(head: list[str], lines: list[list[str]], latex: bool) -> str:
+    """A table as markdown or as a LaTeX tabular (first column left, the rest centred)."""
     if latex:
-        body = [" & ".join(c.replace("_", "\\_") for c in cells) + " \\\\" for cells in lines]
-        spec = "l" + "c" * (len(SWITCHES) + 1) + "l" + "c" * len(SCORES) + "cl"
-        return "\n".join(["\\begin{tabular}{" + spec + "}", "\\toprule", " & ".join(head) + " \\\\", "\\midrule", *body,
+        body = [" & ".join(map(_tex, cells)) + " \\\\" for cells in lines]
+        spec = "l" + "c" * (len(head) - 1)
+        top = " & ".join(map(_tex, head)) + " \\\\"
+        return "\n".join(["\\begin{tabular}{" + spec + "}", "\\toprule", top, "\\midrule", *body,
                           "\\bottomrule", "\\end{tabular}"])  # fmt: skip
     out = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     return "\n".join(out + ["| " + " | ".join(cells) + " |" for cells in lines])
+
+
+def _tex(text: str) -> str:
+    return text.replace("_", "\\_").replace("^", "\\^{}").replace("±", "$\\pm$").replace("–", "--")
+
+
+def render_all(cfg: DictConfig, jobs: list[dict], latex: bool) -> str:
+    """The grid, then the paper's comparisons (where the grid has Table III rows) and the
+    per-scene table (where it sweeps more than one scene)."""
+    parts = [render(*grid_lines(jobs, latex), latex)]
+    claims = table_claims.comparisons(rows(jobs), cfg.paper_rows, cfg.comparisons) if cfg.paper_rows else []
+    if claims:
+        head = [
+            "Paper's comparison (Table III)",
+            "Rows",
+            "Score",
+            "Paper",
+            "Ours (mean ± sd over seeds)",
+            "Ours vs paper",
+        ]
+        parts.append(render(head, [table_claims.cells(c) for c in claims], latex))
+    if len({j["scene"] for j in jobs}) > 1:
+        parts.append(render(*table_scenes.lines(jobs), latex))
+    return "\n\n".join(parts)
 
 
 def table(cfg: DictConfig) -> dict:
@@ -103,7 +137,7 @@ def table(cfg: DictConfig) -> dict:
     jobs = collect(multirun)
     out = Path(cfg.output_dir)
     out.mkdir(parents=True, exist_ok=True)
-    markdown, latex = render(jobs, latex=False), render(jobs, latex=True)
+    markdown, latex = render_all(cfg, jobs, latex=False), render_all(cfg, jobs, latex=True)
     (out / "table.md").write_text(markdown + "\n")
     (out / "table.tex").write_text(latex + "\n")
     (out / "jobs.json").write_text(json.dumps(jobs, indent=1))
