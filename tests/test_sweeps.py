@@ -116,7 +116,7 @@ def test_a_run_folder_holding_a_run_of_other_settings_is_refused(small_scene_dir
     assert json.loads((tmp_path / "run_settings.json").read_text())["max_steps"] == 3  # the folder's run now
 
 
-def wandb_records(path: Path) -> tuple[dict, set[str]]:
+def wandb_records(path: Path) -> tuple[dict, set[str], dict | None]:
     """The config and the logged history keys of an offline wandb run file (run-*.wandb: wandb's
     block log of protobuf records, read here as wandb writes it)."""
     from wandb.proto import wandb_internal_pb2
@@ -134,7 +134,7 @@ def wandb_records(path: Path) -> tuple[dict, set[str]]:
         if kind in (1, 4):  # a whole record, or the last piece of one
             records.append(pending)
             pending = b""
-    config, history = {}, set()
+    config, history, run = {}, set(), None
     for raw in records:
         record = wandb_internal_pb2.Record()
         record.ParseFromString(raw)
@@ -145,14 +145,38 @@ def wandb_records(path: Path) -> tuple[dict, set[str]]:
         config.update({item.key: json.loads(item.value_json) for item in items})
         if kind == "history":
             history.update(item.key or "/".join(item.nested_key) for item in record.history.item)
-    return config, history
+        if kind == "run":
+            run = {"group": record.run.run_group, "name": record.run.display_name}
+    return config, history, run
 
 
 def test_an_offline_wandb_run_has_the_metrics_and_the_config(small_scene_dir, cache_root, tmp_path):
     extra = ["trainer.max_steps=6", "logger=[csv,wandb]", f"logger.wandb.save_dir={tmp_path}"]
     train(training_config(small_scene_dir, cache_root, tmp_path, extra))
     (run,) = (tmp_path / "wandb").glob("offline-run-*/run-*.wandb")
-    config, history = wandb_records(run)
+    config, history, _ = wandb_records(run)
     assert config["model"]["feature_hhe"] is True and config["max_steps"] == 6 and config["seed"] == 0
     assert config["teacher"]["vl"]["name"] == "simulated_lseg"
     assert {"train/loss_rgb", "train/loss_contrastive", "train/psnr", "val/psnr", "heldout/psnr"} <= history
+
+
+@pytest.mark.slow
+def test_a_grids_dashboard_runs_are_grouped_by_sweep_and_named_by_row_and_seed(small_scene_dir, cache_root, tmp_path):
+    args = ["-m", f"data.reader.path={small_scene_dir}", f"cache_root={cache_root}", *TINY, "trainer.max_steps=4"]
+    args += [
+        "trainer.log_every_n_steps=1",
+        "logger=[csv,tensorboard,wandb]",
+        "ablation=6_no_slow_center,7_full",
+        "seed=1",
+    ]
+    console("pvlff-train", args, tmp_path)
+    (multirun,) = (tmp_path / "train" / "multiruns").iterdir()
+    for job, row in ((multirun / "0", "ablation=6_no_slow_center"), (multirun / "1", "ablation=7_full")):
+        (wandb_file,) = (job / "wandb").glob("offline-run-*/run-*.wandb")
+        config, history, run = wandb_records(wandb_file)
+        assert run["group"] == multirun.name  # one group a sweep: its runs side by side
+        assert row in run["name"].split(",") and "seed=1" in run["name"].split(",")
+        assert config["seed"] == 1 and {"train/loss_rgb", "heldout/psnr"} <= history
+        # TensorBoard on the multirun folder names each run <job>/tensorboard/<its overrides>
+        events = list((job / "tensorboard").rglob("events.out.tfevents.*"))
+        assert events and all(row in e.parent.name and "seed=1" in e.parent.name for e in events)

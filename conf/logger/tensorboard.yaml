@@ -3,5 +3,5 @@ tensorboard:
   _target_: lightning.pytorch.loggers.TensorBoardLogger
   save_dir: ${hydra:runtime.output_dir}
   name: tensorboard
-  version: ""
+  version: ${pvlff.job_name:'',${seed}}  # in a sweep: what it varies and the seed, so TensorBoard on the multirun folder names each run by its row and seed
   default_hp_metric: false

@@ -4,7 +4,7 @@ wandb:
   save_dir: ${hydra:runtime.output_dir}
   project: pvlff
   entity: null
-  name: ${pvlff.job_name:${task_name}}  # in a sweep: the job's overrides, e.g. ablation=7_full,seed=1
+  name: ${pvlff.job_name:${task_name},${seed}}  # in a sweep: what it varies and the seed, e.g. ablation=7_full,seed=1
   group: ${pvlff.sweep_name:}  # in a sweep: the sweep folder's name, one group per multirun
   tags: []
   offline: true

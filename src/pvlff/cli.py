@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import logging
+import os
+import sys
 import traceback
 from pathlib import Path
 
@@ -11,12 +13,18 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from pvlff.config import config_dir
+from pvlff.config import SWEPT_KEYS, config_dir, override_keys
 
 log = logging.getLogger(__name__)
 
 
 def _run(config_name: str, stage) -> None:
+    args = sys.argv[1:]
+    if "-m" in args or "--multirun" in args:  # the jobs, wherever a launcher runs them, learn what the sweep varies
+        os.environ[SWEPT_KEYS] = ",".join(
+            override_keys([a for a in args if "=" in a and not a.startswith("-")], swept_only=True)
+        )
+
     @hydra.main(config_path=str(config_dir()), config_name=config_name, version_base="1.3")
     def main(cfg: DictConfig) -> None:
         hydra_cfg = HydraConfig.get()

@@ -42,15 +42,34 @@ def _multirun():
 
 # ${pvlff.conf_dir:} in configs: where data files shipped in conf/ (class maps) are read from
 OmegaConf.register_new_resolver("pvlff.conf_dir", lambda: str(config_dir()), replace=True)
-# dashboards: a sweep's runs share a group (the sweep folder's name) and are named by their overrides
+SWEPT_KEYS = "PVLFF_SWEPT_KEYS"  # the keys a multirun sweeps, set by its command for every job (any launcher)
+
+
+def override_keys(overrides: list[str], swept_only: bool) -> list[str]:
+    """The keys (or config groups) of command-line overrides, or of those that sweep (a,b,
+    glob(...), range(...))."""
+    from hydra.core.override_parser.overrides_parser import OverridesParser
+
+    parsed = OverridesParser.create().parse_overrides(overrides)
+    return [o.key_or_group for o in parsed if o.is_sweep_override() or not swept_only]
+
+
+def job_name(default: str, seed: int) -> str:
+    """A sweep's job on dashboards: the values it takes of what the sweep varies, and its seed
+    (e.g. ablation=7_full,seed=1); `default` outside a sweep."""
+    if (hc := _multirun()) is None:
+        return default
+    swept = set(os.environ.get(SWEPT_KEYS, "").split(","))
+    task = list(hc.overrides.task)
+    parts = [o for o, key in zip(task, override_keys(task, swept_only=False), strict=True) if key in swept]
+    return ",".join(parts if any(p.startswith("seed=") for p in parts) else [*parts, f"seed={seed}"])
+
+
+# dashboards: a sweep's runs share a group (the sweep folder's name) and are named by what it varies
 OmegaConf.register_new_resolver(
     "pvlff.sweep_name", lambda: Path(hc.sweep.dir).name if (hc := _multirun()) else None, replace=True
 )
-OmegaConf.register_new_resolver(
-    "pvlff.job_name",
-    lambda default: (hc.job.override_dirname or f"job-{hc.job.num}") if (hc := _multirun()) else default,
-    replace=True,
-)
+OmegaConf.register_new_resolver("pvlff.job_name", job_name, replace=True)
 
 
 def instantiate_group(cfg: DictConfig | None) -> list:
