@@ -50,7 +50,7 @@ def sweep(small_scene_dir, cache_root, outputs: Path, extra: list[str]) -> Path:
 def table_of(multirun: Path, outputs: Path) -> list[list[str]]:
     console("pvlff-table", [f"multirun_dir={multirun}"], outputs)
     (run,) = (outputs / "table" / "runs").iterdir()
-    lines = (run / "table.md").read_text().strip().splitlines()[2:]
+    lines = (run / "table.md").read_text().strip().split("\n\n")[0].splitlines()[2:]  # the grid, not what follows it
     return [[c.strip() for c in line.strip("|").split("|")] for line in lines]
 
 
@@ -68,6 +68,10 @@ def test_the_seven_row_grid_runs_through_a_launcher_into_the_table(launcher, sma
         assert (metrics["miou"] is None) == (TABLE_III[row][4] != "simulated_lseg")
         assert (metrics["mcov"] is None) == (TABLE_III[row][2] == "")
         assert cells[-1] == ""  # no failure
+    # under the grid, each comparison the paper draws from Table III, judged on this grid's one seed
+    (run,) = (tmp_path / "table" / "runs").iterdir()
+    comparisons = (run / "table.md").read_text().split("\n\n")[1].splitlines()[2:]
+    assert len(comparisons) == 7 and all("(one seed: no spread) |" in line for line in comparisons)
 
 
 @pytest.mark.slow
