@@ -82,6 +82,10 @@ def cells(c: dict) -> list[str]:
     if c["ours"] is None:
         ours = "–"
     else:
-        (ma, sa, _), (mb, sb, _), ours_against = c["ours"]
-        ours = f"{ma:.1f} ± {sa:.1f} vs {mb:.1f} ± {sb:.1f} (row {ours_against}: {ma - mb:+.1f})"
+        a_stats, b_stats, ours_against = c["ours"]
+        ours = f"{_spread(*a_stats)} vs {_spread(*b_stats)} (row {ours_against}: {a_stats[0] - b_stats[0]:+.1f})"
     return [c["claim"], rows, c["score"], paper, ours, c["verdict"]]
+
+
+def _spread(mean: float, sd: float, count: int) -> str:
+    return f"{mean:.1f}" if count == 1 else f"{mean:.1f} ± {sd:.1f}"
