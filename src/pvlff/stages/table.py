@@ -61,13 +61,15 @@ def _cell(values: list[float | None]) -> str:
     return f"{mean:.1f}" if len(known) == 1 else f"{mean:.1f} ± {float(np.std(known)):.1f}"
 
 
-def rows(jobs: list[dict]) -> list[dict]:
-    """One row per distinct configuration (seeds pooled), named by the overrides in which the
-    jobs differ, in the order the sweep ran them."""
+def rows(jobs: list[dict], leave_out: str | None = None) -> list[dict]:
+    """One row per distinct configuration (seeds pooled, and the overrides starting with
+    `leave_out` too), named by the overrides in which the jobs differ, in the order the sweep ran
+    them."""
     common = set.intersection(*(set(j["overrides"]) for j in jobs))
     grouped: dict[str, list[dict]] = {}
     for job in jobs:
-        grouped.setdefault(",".join(o for o in job["overrides"] if o not in common) or "defaults", []).append(job)
+        kept = [o for o in job["overrides"] if o not in common and not (leave_out and o.startswith(leave_out))]
+        grouped.setdefault(",".join(kept) or "defaults", []).append(job)
     return [{"name": name, "jobs": members} for name, members in grouped.items()]
 
 
@@ -124,7 +126,7 @@ def render_all(cfg: DictConfig, jobs: list[dict], latex: bool) -> str:
         ]
         parts.append(render(head, [table_claims.cells(c) for c in claims], latex))
     if len({j["scene"] for j in jobs}) > 1:
-        parts.append(render(*table_scenes.lines(jobs), latex))
+        parts.append(render(*table_scenes.lines(rows(jobs, leave_out=table_scenes.SCENE)), latex))
     return "\n\n".join(parts)
 
 
