@@ -17,7 +17,7 @@ from hydra.utils import instantiate
 from results_file import write_result
 
 from pvlff.inference.clustering import fit_clusters
-from pvlff.inference.prompts import encode_prompts, prompt_words
+from pvlff.inference.prompts import prompt_set
 from pvlff.stages.evaluate import load_field, resolve_run
 
 
@@ -34,7 +34,7 @@ def view_seconds(train_cfg, scene, module) -> dict[str, float]:
     """Seconds to render and segment the first held-out view of a loaded field (on its device) at
     the scene's size and at 480x320 (the same camera resampled, then restored)."""
     teacher = instantiate(train_cfg.teacher.vl)
-    prompts = encode_prompts(prompt_words("classes", scene.classes, None, []), scene.classes, teacher)
+    prompts = prompt_set("classes", scene.classes, None, [], None, len(scene.classes)).encode(teacher)
     frame = int(scene.split["test"][0])
     with torch.no_grad():
         feats = module.render_image(frame, scene.image_size, 4096)["instance"].numpy().reshape(-1, 8)

@@ -14,9 +14,14 @@ seed: 0
 chunk: 2048  # rays (or points) per forward pass; 2048 rays render a view faster than 4096 on 2 cores, with the same output (benchmarks/RESULTS.md)
 semantics: auto  # auto: score classes when the run's teacher has a text side; true: require it; false: skip
 prompts:
-  source: classes  # classes (the scene's class names), file (one prompt a line) or list
+  source: classes  # classes (the scene's class names), file or list
+  # source=file: phrases one a line, `class: phrase, phrase` making several phrases one class
+  # (conf/prompts/*_synonyms.txt), or a label-map CSV in the published layout id,prompt,evaluated,type
+  # (conf/prompts/replica_label_map.csv: only its evaluated classes are scored)
   file: null
-  words: []  # for source=list, e.g. prompts.words='[sofa,couch,"a place to sleep"]'
+  words: []  # for source=list, phrases or groups, e.g. prompts.words='[couch,"a place to sleep","sofa: couch, settee"]'
+  class_map: null  # a label map's dataset ids -> the scene's classes (conf/classes/maps/*.csv); null: the run's reader's class map where it has one, else prompt names must be class names
+  max: 1024  # more prompts than this are refused (each is a similarity per pixel and view)
 instances:
   sample: 100000  # rendered F_I pixels clustered (the paper: 200,000 at 1/4 resolution); 20,000 leave small objects too few to form a cluster (benchmarks/RESULTS.md)
   min_cluster_size: 100  # as published

@@ -14,7 +14,7 @@ from omegaconf import OmegaConf
 from conftest import compose_config, training_config
 from data_modules.ply import read_ply_vertices
 from data_modules.teacher_cache import FeatureCache, scene_fingerprint
-from pvlff.inference.prompts import encode_prompts, prompt_words
+from pvlff.inference.prompts import prompt_set
 from pvlff.model.build import open_teachers
 from pvlff.stages.evaluate import CheckpointError, check_views_in_bounds, evaluate, load_field
 from pvlff.stages.train import train
@@ -143,8 +143,8 @@ def test_a_coarser_level_gives_fewer_instances(run, evaluated, tmp_path):
 
 def test_arbitrary_prompts_find_their_class(small_scene, small_scene_dir, cache_root, tmp_path):
     cfg = training_config(small_scene_dir, cache_root, tmp_path, [])
-    words = prompt_words("list", small_scene.classes, None, ["couch", "toilet", "floor"])
-    prompts = encode_prompts(words, small_scene.classes, instantiate(cfg.teacher.vl))
+    words = prompt_set("list", small_scene.classes, None, ["couch", "toilet", "floor"], None, 8)
+    prompts = words.encode(instantiate(cfg.teacher.vl))
     assert prompts.class_ids.tolist() == [-1, small_scene.classes.id_of("toilet"), small_scene.classes.id_of("floor")]
     fp = scene_fingerprint(small_scene)
     features: FeatureCache = open_teachers(cfg, small_scene, fp)[0]
@@ -258,3 +258,21 @@ class _Payload:
 
     def __reduce__(self):
         return (open, (self.path, "w"))
+
+
+def test_a_synonym_scores_as_its_class_and_a_label_map_scores_only_its_classes(run, evaluated, small_scene, tmp_path):
+    metrics, _ = evaluated
+    names = [n for i, n in enumerate(small_scene.classes.names) if i != small_scene.classes.void_id]
+    words = [n for n in names if n != "sofa"] + ["sofa: couch, settee"]
+    quick = ["panels=false", "points=false"]
+    synonyms = evaluate(eval_config(run, tmp_path / "syn", [*quick, "prompts.source=list", f"prompts.words={words}"]))
+    # the 2D teachers find the sofa by its synonyms about as well as by its name
+    by_name, by_synonym = (m["baseline_2d"]["per_class"]["sofa"]["iou"] for m in (metrics, synonyms))
+    assert by_name > 50 and by_synonym > 0.8 * by_name
+    assert synonyms["settings"]["scored_classes"] is None
+    label_map = tmp_path / "map.csv"
+    label_map.write_text("id,prompt,evaluated,type\n1,wall,1,0\n2,floor,1,0\n3,sofa,1,1\n4,cushion,0,-1\n")
+    mapped = evaluate(eval_config(run, tmp_path / "map", [*quick, "prompts.source=file", f"prompts.file={label_map}"]))
+    assert mapped["settings"]["scored_classes"] == ["wall", "floor", "sofa"]
+    assert set(mapped["per_class"]) == {"wall", "floor", "sofa"}  # the others' ground truth is left out
+    assert set(mapped["baseline_2d"]["per_class"]) == {"wall", "floor", "sofa"}

@@ -91,8 +91,8 @@ class Denoising:
     this share of an instance keeps its elements there, and only smaller shares (strays) take the
     instance's class: a cluster that straddles two objects keeps both, where a vote would hand
     the minority's pixels to the majority (1: every element takes the instance's class, as
-    published). stuff_margin: an element of a raw stuff class whose most similar prompt leads the
-    runner-up by at least this cosine margin keeps its class: a cluster that reaches across a
+    published). stuff_margin: an element of a raw stuff class whose most similar class leads the
+    runner-up class by at least this cosine margin keeps its class: a cluster that reaches across a
     surface cannot take the surface's elements the field is sure of, while unsure ones still take
     the vote (thing elements are left to min_share: a thing class kept against its instance would
     make a segment of its own); None: none is kept for its margin (published)."""
@@ -121,11 +121,12 @@ def predict_labels(
     void_id: int,
     thing_mask: np.ndarray,
 ) -> PanopticPrediction:
-    """Similarity to the prompts [..., P] -> raw classes -> classes denoised inside `segments` [...]
-    as `denoising` says; thing_mask [K] bool over class ids."""
+    """Similarity to the prompts [..., P] -> raw classes (the class of the top prompt) -> classes
+    denoised inside `segments` [...] as `denoising` says; thing_mask [K] bool over class ids."""
     if prompts is None or similarity is None:
         return PanopticPrediction(None, None, segments)
-    class_ids = np.where(prompts.class_ids < 0, void_id, prompts.class_ids)  # [P]
+    similarity, class_ids = prompts.by_class(similarity)  # [..., G], [G]: synonyms are one meaning
+    class_ids = np.where(class_ids < 0, void_id, class_ids)
     semantic = class_ids[similarity.argmax(-1)]
     if segments is None:
         return PanopticPrediction(semantic, None, segments)

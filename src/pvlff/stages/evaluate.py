@@ -23,7 +23,7 @@ from data_modules.scene import Scene
 from data_modules.teacher_cache import scene_fingerprint
 from pvlff.inference.clustering import InstanceClusters, fit_clusters
 from pvlff.inference.panoptic import Denoising, PanopticPrediction, fuse, predict_labels
-from pvlff.inference.prompts import Prompts, encode_prompts, prompt_words
+from pvlff.inference.prompts import Prompts, leave_out_unscored, prompt_set
 from pvlff.inference.scoring import score
 from pvlff.inference.teacher_baseline import teacher_prediction
 from pvlff.model.build import open_teachers
@@ -105,8 +105,16 @@ def semantic_prompts(cfg: DictConfig, train_cfg: DictConfig, scene: Scene) -> Pr
     if not teacher.has_text and cfg.semantics == "auto":
         log.info("teacher %r has no text side: scoring instances only", teacher.name)
         return None
-    words = prompt_words(cfg.prompts.source, scene.classes, cfg.prompts.file, list(cfg.prompts.words))
-    return encode_prompts(words, scene.classes, teacher)
+    p = cfg.prompts
+    class_map = p.class_map or train_cfg.data.reader.get("class_map")
+    return prompt_set(p.source, scene.classes, p.file, list(p.words), class_map, p.max).encode(teacher)
+
+
+def scored_classes(prompts: Prompts | None, classes: ClassSet) -> list[str] | None:
+    """The class names a prompt set scores (None: every class but void, or no semantics)."""
+    if prompts is None or prompts.evaluated is None:
+        return None
+    return [n for n, scored in zip(classes.names, prompts.evaluated, strict=True) if scored]
 
 
 def render_views(module: PanopticFieldModule, scene: Scene, frames: np.ndarray, prompts: Prompts | None, chunk: int):
@@ -215,7 +223,7 @@ def evaluate(cfg: DictConfig) -> dict:
     prompts = semantic_prompts(cfg, train_cfg, scene)
     views = render_views(module, scene, frames, prompts, cfg.chunk)
     check_finite(views, caches["checkpoint"])
-    gt = (scene.semantic[frames], scene.instance[frames])
+    gt = leave_out_unscored(scene.semantic[frames], scene.instance[frames], prompts, scene.classes.void_id)
     scoring = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
 
     clusters_path = caches["checkpoint"].with_suffix(".clusters.npz")
@@ -235,6 +243,7 @@ def evaluate(cfg: DictConfig) -> dict:
         "views": cfg.views,
         "num_views": len(frames),
         "prompts": prompts.words if prompts is not None else None,
+        "scored_classes": scored_classes(prompts, scene.classes),
         "instances": OmegaConf.to_container(cfg.instances),
         "instance_clusters": len(clusters.centres) if clusters is not None else 0,
         "instance_segments": int(len(np.unique(pred.segments)))
@@ -293,8 +302,7 @@ def score_points(cfg, module, scene: Scene, prompts: Prompts | None, clusters, o
         )
     return score(
         pred,
-        pts.semantic,
-        pts.instance,
+        *leave_out_unscored(pts.semantic, pts.instance, prompts, classes.void_id),
         classes,
         min_class_fraction=cfg.min_class_fraction,
         panoptic_classes=cfg.panoptic_classes,
