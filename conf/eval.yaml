@@ -2,6 +2,7 @@
 defaults:
   - paths: default
   - hydra: default
+  - instances: hdbscan
   - _self_
 
 task_name: eval
@@ -22,14 +23,6 @@ prompts:
   words: []  # for source=list, phrases or groups, e.g. prompts.words='[couch,"a place to sleep","sofa: couch, settee"]'
   class_map: null  # a label map's dataset ids -> the scene's classes (conf/classes/maps/*.csv); null: the run's reader's class map where it has one, else prompt names must be class names
   max: 1024  # more prompts than this are refused (each is a similarity per pixel and view)
-instances:
-  sample: 100000  # rendered F_I pixels clustered (the paper: 200,000 at 1/4 resolution); 20,000 leave small objects too few to form a cluster (benchmarks/RESULTS.md)
-  min_cluster_size: 100  # as published
-  min_samples: 10  # below min_cluster_size: faster, and more points kept out of noise
-  selection: leaf  # HDBSCAN's cluster selection: leaf (the finest clusters) or eom (the library's default, as published)
-  epsilon: 0.015  # HDBSCAN's cluster_selection_epsilon: clusters that split at a feature distance below it stay one (the pieces of one object part at 0.003-0.015, objects at 0.05 and more on the built-in scenes; 0: every split kept, as published; benchmarks/RESULTS.md)
-  level: 0  # 0: the finest instances (the leaves, as evaluated); higher: coarser, up the cluster tree
-  refit: false  # true: cluster again even if clusters of this checkpoint and settings are saved
 denoise: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)
 denoise_scope: all  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
 denoise_min_share: 0.1  # a raw class holding at least this share of an instance keeps its pixels there (a cluster straddling two objects keeps both), smaller shares take the instance's class; 1: every pixel takes it (published)

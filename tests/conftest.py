@@ -102,3 +102,22 @@ def training_config(small_scene_dir: Path, cache_root: Path, out: Path, extra: l
             *extra,
         ],
     )
+
+
+def trained_run(small_scene_dir, cache_root, run: Path, extra: list[str]) -> Path:
+    """A pvlff-train run folder (checkpoints and the saved config, as the console script leaves it)."""
+    from omegaconf import OmegaConf
+
+    from pvlff.stages.train import train
+
+    cfg = training_config(small_scene_dir, cache_root, run, ["trainer.max_steps=60", *extra])
+    train(cfg)
+    (run / ".hydra").mkdir(parents=True)
+    OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
+    return run
+
+
+@pytest.fixture(scope="session")
+def run(small_scene_dir, cache_root, tmp_path_factory) -> Path:
+    """A briefly trained field of the small scene (pvlff-eval and pvlff-query read it)."""
+    return trained_run(small_scene_dir, cache_root, tmp_path_factory.mktemp("train") / "run", [])

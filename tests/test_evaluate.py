@@ -9,15 +9,13 @@ import matplotlib.pyplot as plt
 import numpy as np
 import pytest
 from hydra.utils import instantiate
-from omegaconf import OmegaConf
 
-from conftest import compose_config, training_config
+from conftest import compose_config, trained_run, training_config
 from data_modules.ply import read_ply_vertices
 from data_modules.teacher_cache import FeatureCache, scene_fingerprint
 from pvlff.inference.prompts import prompt_set
 from pvlff.model.build import open_teachers
 from pvlff.stages.evaluate import CheckpointError, check_views_in_bounds, evaluate, load_field
-from pvlff.stages.train import train
 from pvlff.teachers.base import NoTextEncoderError
 
 KEYS = {
@@ -34,20 +32,6 @@ KEYS = {
     "mcov",
     "mwcov",
 }
-
-
-def trained_run(small_scene_dir, cache_root, run: Path, extra: list[str]) -> Path:
-    """A pvlff-train run folder (checkpoints and the saved config, as the console script leaves it)."""
-    cfg = training_config(small_scene_dir, cache_root, run, ["trainer.max_steps=60", *extra])
-    train(cfg)
-    (run / ".hydra").mkdir(parents=True)
-    OmegaConf.save(cfg, run / ".hydra" / "config.yaml")
-    return run
-
-
-@pytest.fixture(scope="module")
-def run(small_scene_dir, cache_root, tmp_path_factory) -> Path:
-    return trained_run(small_scene_dir, cache_root, tmp_path_factory.mktemp("train") / "run", [])
 
 
 def eval_config(run: Path, out: Path, extra: list[str] = ()):

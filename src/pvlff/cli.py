@@ -70,6 +70,13 @@ def evaluate() -> None:
     _run("eval", stage)
 
 
+def query() -> None:
+    """pvlff-query: where phrases apply in a trained field (pictures, points, instances)."""
+    from pvlff.stages.query import query as stage
+
+    _run("query", stage)
+
+
 def table() -> None:
     """pvlff-table: the paper's Table III from a pvlff-train multirun."""
     from pvlff.stages.table import table as stage

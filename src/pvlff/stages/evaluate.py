@@ -150,11 +150,11 @@ def check_finite(views: list[dict], checkpoint: Path) -> None:
             )
 
 
-def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: int) -> InstanceClusters:
-    """HDBSCAN clusters of a random subsample of unit features [N, D], reused from `path` when
-    it holds clusters of the same checkpoint step and settings."""
+def cluster_settings(cfg: DictConfig, step: int) -> dict:
+    """What saved clusters must have been fitted with to be reused (the instances settings, the
+    views, the checkpoint step and the seed)."""
     c = cfg.instances
-    settings = {
+    return {
         "step": step,
         "views": cfg.views,
         "sample": int(c.sample),
@@ -164,7 +164,18 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
         "epsilon": float(c.epsilon),
         "seed": int(cfg.seed),
     }
-    saved = None if c.refit else InstanceClusters.load(path, settings)
+
+
+def saved_clusters(cfg: DictConfig, path: Path, step: int) -> InstanceClusters | None:
+    """The clusters at `path` where they were fitted with these settings (and refit is off)."""
+    return None if cfg.instances.refit else InstanceClusters.load(path, cluster_settings(cfg, step))
+
+
+def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: int) -> InstanceClusters:
+    """HDBSCAN clusters of a random subsample of unit features [N, D], reused from `path` when
+    it holds clusters of the same checkpoint step and settings."""
+    c, settings = cfg.instances, cluster_settings(cfg, step)
+    saved = saved_clusters(cfg, path, step)
     if saved is not None:
         log.info("instance clusters reused from %s", path)
         return saved

@@ -1,0 +1,34 @@
+# pvlff-query: ask a trained field where phrases apply: relevancy pictures of chosen views, the 3D
+# points that match (PLY) and the instances that match (JSON), e.g.
+#   pvlff-query 'phrases=[sofa,"a place to sleep"]'
+defaults:
+  - paths: default
+  - hydra: default
+  - instances: hdbscan  # the clusters pvlff-eval saved beside the checkpoint are reused when they match
+  - _self_
+
+task_name: query
+run_dir: latest  # a pvlff-train run folder, one of its checkpoints (.ckpt), or latest: the newest run
+train_runs: ${paths.output_root}/train/runs
+checkpoint: last.ckpt  # in <run_dir>/checkpoints, or an absolute path (unused when run_dir is a .ckpt)
+output_dir: ${hydra:runtime.output_dir}
+phrases: ???  # what to look for, e.g. phrases='[sofa,"the rug"]'
+max_phrases: 32  # more are refused: each costs a relevancy picture per view
+views: test  # the views whose rendered F_I is clustered (as pvlff-eval), and the first pictured
+pictures:
+  frames: []  # frame ids to picture (as the scene names them); empty: per phrase, the `count` of `views` that see most of its matching points
+  count: 3
+  depth_tolerance_m: 0.05  # a point is seen by a view where it lies this close to the view's depth
+seed: 0
+chunk: 2048  # rays (or points) per forward pass
+relevancy:
+  negatives: [object, things, stuff, texture]  # LERF's canonical phrases
+  temperature: 10.0  # on cosine similarities (LERF: 1, which keeps relevancy within 0.35-0.65 for the margins seen here)
+  # a point or pixel matches where its relevancy reaches this: 0.95 at temperature 10 is a cosine lead
+  # of 0.29 over every negative; on room-s0's points, class names then match their class at mean IoU
+  # 0.84 (0.5, a lead of 0: 0.11; benchmarks/RESULTS.md)
+  threshold: 0.95
+match:
+  level: auto  # auto: per phrase, the hierarchy level whose segments best cover the matching points; or a level (0: the leaves)
+  min_share: 0.5  # an instance matches where at least this share of its points match
+points_voxel_m: 0.02  # scenes without a labelled point cloud: their depth fused at this voxel size
