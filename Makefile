@@ -4,7 +4,7 @@ VENV ?= .venv
 BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 TORCH ?= torch==2.13.0
-EXTRAS ?= dev,tensorboard,wandb,joblib,slurm
+EXTRAS ?= dev,tensorboard,wandb,joblib,slurm,viewer
 # The real teachers (SAM, OpenCLIP, DINO) need torchvision, which does not import beside the
 # CPU torch 2.13.0 wheel; their tests run in a second environment on torch 2.14.1.
 REAL_VENV ?= .venv-real

@@ -77,6 +77,13 @@ def query() -> None:
     _run("query", stage)
 
 
+def view() -> None:
+    """pvlff-view: a web viewer of a trained field's map (localhost)."""
+    from pvlff.stages.view import view as stage
+
+    _run("view", stage)
+
+
 def table() -> None:
     """pvlff-table: the paper's Table III from a pvlff-train multirun."""
     from pvlff.stages.table import table as stage

@@ -51,8 +51,8 @@ def check_phrases(phrases, limit: int) -> list[str]:
     return words
 
 
-def text_embeddings(train_cfg: DictConfig, run: Path, words: list[str]) -> np.ndarray:
-    """Unit embeddings [P, C] of `words` through the run's semantic teacher's text side."""
+def text_teacher(train_cfg: DictConfig, run: Path):
+    """The run's semantic teacher, refused unless it has a text side."""
     vl = train_cfg.teacher.get("vl")
     teacher = instantiate(vl) if vl is not None else None
     if teacher is None or not teacher.has_text:
@@ -61,6 +61,11 @@ def text_embeddings(train_cfg: DictConfig, run: Path, words: list[str]) -> np.nd
             f"{run}: its semantic teacher ({name}) has no text side, so phrases cannot be asked of it; "
             "query a run trained with a vision-language teacher (teacher/vl=lseg, openclip or the simulated lseg)"
         )
+    return teacher
+
+
+def embed(teacher, words: list[str]) -> np.ndarray:
+    """Unit embeddings [P, C] of `words` through the teacher's text side."""
     emb = np.asarray(teacher.encode_text(words), np.float32)
     return emb / np.maximum(np.linalg.norm(emb, axis=1, keepdims=True), 1e-12)
 
@@ -171,7 +176,7 @@ def query(cfg: DictConfig) -> dict:
     run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
     checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
     train_cfg, scene, module, caches = load_field(run, checkpoint)
-    emb = text_embeddings(train_cfg, run, words + list(cfg.relevancy.negatives))
+    emb = embed(text_teacher(train_cfg, run), words + list(cfg.relevancy.negatives))
     queries, negatives = emb[: len(words)], emb[len(words) :]
     if cfg.views not in scene.split:
         raise ValueError(f"views must be one of {sorted(scene.split)}, got {cfg.views!r}")
