@@ -36,7 +36,7 @@ def class_share(semantic: np.ndarray, instance: np.ndarray) -> np.ndarray:
 
 
 def prompt_margin(similarity: np.ndarray) -> np.ndarray:
-    """How far the most similar prompt leads the runner-up: similarity [..., P] -> [...]
+    """How far the most similar entry leads the runner-up: similarity [..., G] -> [...]
     (the whole top similarity with a single prompt)."""
     if similarity.shape[-1] < 2:
         return similarity[..., 0]
