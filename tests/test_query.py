@@ -100,16 +100,20 @@ def test_a_fixed_level_is_kept(run, tmp_path):
 
 
 @pytest.mark.parametrize(
-    ("phrases", "match"),
+    ("override", "match"),
     [
-        ("[]", "at least one phrase"),
-        ("[sofa,' ']", "an empty phrase"),
-        ("[a,b,c,d]", "more than max_phrases=3"),
-        ("[a,a]", "repeated"),
+        ("phrases=[]", "at least one phrase"),
+        ("phrases=[sofa,' ']", "an empty phrase"),
+        ("phrases=[a,b,c,d]", "more than max_phrases=3"),
+        ("phrases=[a,a]", "repeated"),
+        ("match.level=-1", "match.level must be auto or a level >= 0"),
     ],
 )
-def test_bad_phrases_are_refused(run, tmp_path, phrases, match):
-    cfg = compose_config("query", [f"run_dir={run}", f"output_dir={tmp_path}", f"phrases={phrases}", "max_phrases=3"])
+def test_bad_phrases_and_levels_are_refused_before_anything_loads(tmp_path, override, match):
+    # a run folder that does not exist: the refusal comes first
+    cfg = compose_config(
+        "query", ["run_dir=/no/such/run", f"output_dir={tmp_path}", "phrases=[sofa]", "max_phrases=3", override]
+    )
     with pytest.raises(ValueError, match=match):
         query(cfg)
     assert not (tmp_path / "query.json").exists()

@@ -82,6 +82,13 @@ def load_field(run: Path, checkpoint: str) -> tuple[DictConfig, Scene, PanopticF
     return train_cfg, scene, module, {"vl": features, "instance": masks, "checkpoint": ckpt_path}
 
 
+def open_run(cfg: DictConfig) -> tuple[Path, DictConfig, Scene, PanopticFieldModule, dict]:
+    """The run of `cfg.run_dir` (a folder, a .ckpt or latest) and `load_field` of its checkpoint."""
+    run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
+    checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
+    return (run, *load_field(run, checkpoint))
+
+
 def check_views_in_bounds(module: PanopticFieldModule, scene: Scene, frames: np.ndarray) -> None:
     centres = module.cube.to_unit(torch.from_numpy(scene.poses[frames, :3, 3]).float())
     outside = ((centres < 0) | (centres > 1)).any(-1).numpy()
@@ -221,9 +228,7 @@ def evaluate(cfg: DictConfig) -> dict:
     the hierarchy figure and the panoptic point clouds into the run folder of this stage."""
     out_dir = Path(cfg.output_dir)
     out_dir.mkdir(parents=True, exist_ok=True)  # the point clouds are written before the metrics
-    run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
-    checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
-    train_cfg, scene, module, caches = load_field(run, checkpoint)
+    run, train_cfg, scene, module, caches = open_run(cfg)
     step = int(module.steps_trained)
     if scene.semantic is None or scene.instance is None:
         raise ValueError(f"scene {scene.name!r} has no ground-truth labels to evaluate against")

@@ -26,9 +26,8 @@ from pvlff.model.module import PanopticFieldModule
 from pvlff.stages.evaluate import (
     check_views_in_bounds,
     cluster_instances,
-    load_field,
+    open_run,
     render_views,
-    resolve_run,
     saved_clusters,
 )
 from pvlff.teachers.base import NoTextEncoderError
@@ -113,12 +112,15 @@ def slug(phrase: str) -> str:
     return re.sub(r"[^a-z0-9]+", "_", phrase.lower()).strip("_") or "phrase"
 
 
+def check_level(level) -> None:
+    if level != "auto" and (not isinstance(level, int) or level < 0):
+        raise ValueError(f"match.level must be auto or a level >= 0, got {level!r}")
+
+
 def chosen_match(cfg: DictConfig, matches: list[LevelMatch]) -> LevelMatch:
     """The level of `match.level`: the best one (auto) or the one named (clamped to the tree)."""
     if cfg.match.level == "auto":
         return best_level(matches)
-    if not isinstance(cfg.match.level, int) or cfg.match.level < 0:
-        raise ValueError(f"match.level must be auto or a level >= 0, got {cfg.match.level!r}")
     return matches[min(cfg.match.level, len(matches) - 1)]
 
 
@@ -172,10 +174,9 @@ def query(cfg: DictConfig) -> dict:
     """Answer every phrase; write query.json, <phrase>/points.ply and <phrase>/relevancy.png into
     the output folder, and return what query.json holds."""
     words = check_phrases(cfg.phrases, cfg.max_phrases)
+    check_level(cfg.match.level)  # before minutes of loading
     out_dir = Path(cfg.output_dir)
-    run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
-    checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
-    train_cfg, scene, module, caches = load_field(run, checkpoint)
+    run, train_cfg, scene, module, caches = open_run(cfg)
     emb = embed(text_teacher(train_cfg, run), words + list(cfg.relevancy.negatives))
     queries, negatives = emb[: len(words)], emb[len(words) :]
     if cfg.views not in scene.split:

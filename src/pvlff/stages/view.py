@@ -8,15 +8,15 @@ import logging
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 
 import numpy as np
 import torch
 from omegaconf import DictConfig
 
 from data_modules.label_colors import class_colors, instance_colors
+from pvlff.inference.prompts import prompt_set
 from pvlff.inference.relevancy import relevancy
-from pvlff.stages.evaluate import load_field, resolve_run
+from pvlff.stages.evaluate import open_run
 from pvlff.stages.query import by_level, embed, instance_clusters, scene_points, text_teacher
 
 log = logging.getLogger(__name__)
@@ -87,9 +87,7 @@ def check_host(host: str, allow_remote: bool) -> None:
 def point_map(cfg: DictConfig) -> tuple[PointMap, Callable[[str], np.ndarray], tuple[str, ...]]:
     """The scene's points as the trained field sees them, a function phrase -> relevancy [N], and
     the class names."""
-    run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
-    checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
-    train_cfg, scene, module, caches = load_field(run, checkpoint)
+    run, train_cfg, scene, module, caches = open_run(cfg)
     teacher = text_teacher(train_cfg, run)  # loaded once: every typed phrase goes through it
     negatives = embed(teacher, list(cfg.relevancy.negatives))
     xyz, rgb = scene_points(scene, cfg.points_voxel_m)
@@ -99,10 +97,8 @@ def point_map(cfg: DictConfig) -> tuple[PointMap, Callable[[str], np.ndarray], t
     with torch.no_grad():
         at = {k: v.numpy() for k, v in module.query_points(torch.from_numpy(xyz).float(), cfg.chunk).items()}
     clusters = instance_clusters(cfg, module, scene, caches["checkpoint"])
-    ids = [i for i in range(len(scene.classes)) if i != scene.classes.void_id]
-    names = embed(teacher, [scene.classes.names[i] for i in ids])
-    unit = at["semantic"] / np.maximum(np.linalg.norm(at["semantic"], axis=1, keepdims=True), 1e-12)
-    classes = np.array(ids)[(unit @ names.T).argmax(-1)]  # the class names as prompts
+    names = prompt_set("classes", scene.classes, None, [], None, len(scene.classes)).encode(teacher)
+    classes = names.class_ids[names.classify(at["semantic"])[0]]  # the class names as prompts
     points = PointMap(
         xyz=xyz.astype(np.float32),
         rgb=rgb,
