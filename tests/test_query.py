@@ -106,6 +106,7 @@ def test_a_fixed_level_is_kept(run, tmp_path):
         ("phrases=[sofa,' ']", "an empty phrase"),
         ("phrases=[a,b,c,d]", "more than max_phrases=3"),
         ("phrases=[a,a]", "repeated"),
+        ("phrases=[sofa,'Sofa!']", "would share an output folder"),
         ("match.level=-1", "match.level must be auto or a level >= 0"),
     ],
 )

@@ -37,7 +37,8 @@ log = logging.getLogger(__name__)
 
 
 def check_phrases(phrases, limit: int) -> list[str]:
-    """The phrases of the command line, refused when empty, blank, repeated or too many."""
+    """The phrases of the command line, refused when empty, blank, repeated (also up to case and
+    punctuation, which their folders drop) or too many."""
     words = [str(p).strip() for p in ([phrases] if isinstance(phrases, str) else list(phrases))]
     if not words:
         raise ValueError("phrases: give at least one phrase, e.g. phrases='[sofa,\"the rug\"]'")
@@ -47,6 +48,8 @@ def check_phrases(phrases, limit: int) -> list[str]:
         raise ValueError(f"phrases: {len(words)} phrases, more than max_phrases={limit}")
     if len(set(words)) != len(words):
         raise ValueError(f"phrases: repeated phrases in {words}")
+    if len({slug(w) for w in words}) != len(words):  # one output folder a phrase
+        raise ValueError(f"phrases: {words} would share an output folder ({[slug(w) for w in words]})")
     return words
 
 

@@ -66,12 +66,10 @@ class PointMap:
 
 def relevancy_colours(rgb: np.ndarray, rel: np.ndarray | None, threshold: float) -> np.ndarray:
     """Grey points, red where the relevancy reaches the threshold (no query: the image colours)."""
-    grey = np.repeat(rgb.mean(-1, keepdims=True), 3, -1) * 0.6
     if rel is None:
         return rgb.astype(np.float64)
-    hot = rel >= threshold
-    out = grey.astype(np.float64)
-    out[hot] = [255.0, 40.0, 20.0]
+    out = np.repeat(rgb.mean(-1, keepdims=True), 3, -1) * 0.6
+    out[rel >= threshold] = [255.0, 40.0, 20.0]
     return out
 
 
