@@ -25,11 +25,12 @@ from pvlff.stages.evaluate import labels, load_field, render_views, segment_view
 from pvlff.stages.query import by_level, embed, scene_points, text_teacher
 
 
-def class_pq(cfg, prompts, similarity, segments, gt, classes, name: str) -> float | None:
+def class_pqs(cfg, prompts, similarity, segments, gt, classes) -> dict[str, float]:
+    """PQ of every class (by name) of the prediction with the instances `segments`."""
     pred = labels(cfg, prompts, similarity, segments, classes)
     fusion = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
-    metrics = score(pred, *gt, classes, **fusion)
-    return metrics["per_class"].get(name, {}).get("pq")
+    per_class = score(pred, *gt, classes, **fusion)["per_class"]
+    return {name: c["pq"] for name, c in per_class.items() if "pq" in c}
 
 
 def main() -> None:
@@ -60,23 +61,23 @@ def main() -> None:
     present = set(np.unique(gt[0]).tolist())
     things = [scene.classes.names[c] for c in scene.classes.thing_ids if c in present]
     emb = embed(text_teacher(train_cfg, args.run_dir), things + list(qcfg.relevancy.negatives))
-    pq_at: dict[int, dict] = {}  # level -> class -> PQ
+    pq_at: dict[int, dict] = {}  # level -> class -> PQ, scored once a level
     rows = {}
     for name, q in zip(things, emb[: len(things)], strict=True):
         rel = relevancy(at_points["semantic"], q, emb[len(things) :], qcfg.relevancy.temperature)
         chosen = best_level(match_levels(point_levels, rel >= qcfg.relevancy.threshold, qcfg.match.min_share))
         for level in {0, chosen.level}:
-            if name not in pq_at.setdefault(level, {}):
+            if level not in pq_at:
                 segments = clusters.segments(leaf, level)
-                pq_at[level][name] = class_pq(ecfg, prompts, similarity, segments, gt, scene.classes, name)
+                pq_at[level] = class_pqs(ecfg, prompts, similarity, segments, gt, scene.classes)
         gt_instances = len(np.unique(gt[1][gt[0] == scene.classes.id_of(name)]))
         rows[name] = {
             "level": chosen.level,
             "instances": len(chosen.segments),
             "gt_instances": gt_instances,
             "iou_at_points": round(chosen.iou, 4),
-            "pq_level_0": pq_at[0][name],
-            "pq_chosen": pq_at[chosen.level][name],
+            "pq_level_0": pq_at[0].get(name),
+            "pq_chosen": pq_at[chosen.level].get(name),
         }
     head = ["class", "level", "instances (GT)", "IoU at points", "PQ level 0", "PQ chosen level"]
     print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
