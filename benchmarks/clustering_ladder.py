@@ -100,7 +100,7 @@ def main() -> None:
             start = time.perf_counter()
             pred, clusters, _ = segment_views(cfg, views, prompts, path, int(module.steps_trained), scene.classes)
             metrics = score(pred, *gt, scene.classes, min_class_fraction=cfg.min_class_fraction,
-                            panoptic_classes=cfg.panoptic_classes)  # fmt: skip
+                            panoptic_classes=cfg.panoptic_classes, protocol=cfg.protocol)  # fmt: skip
             row = {k: metrics[k] for k in COLUMNS}
             row.update(
                 clusters=len(clusters.centres),

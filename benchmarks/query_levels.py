@@ -28,7 +28,11 @@ from pvlff.stages.query import by_level, embed, scene_points, text_teacher
 def class_pqs(cfg, prompts, similarity, segments, gt, classes) -> dict[str, float]:
     """PQ of every class (by name) of the prediction with the instances `segments`."""
     pred = labels(cfg, prompts, similarity, segments, classes)
-    fusion = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
+    fusion = {
+        "min_class_fraction": cfg.min_class_fraction,
+        "panoptic_classes": cfg.panoptic_classes,
+        "protocol": cfg.protocol,
+    }
     per_class = score(pred, *gt, classes, **fusion)["per_class"]
     return {name: c["pq"] for name, c in per_class.items() if "pq" in c}
 

@@ -29,5 +29,6 @@ denoise_min_share: 0.1  # a raw class holding at least this share of an instance
 denoise_stuff_margin: 0.1  # a pixel of a raw stuff class whose most similar class leads the runner-up class by at least this cosine margin (synonyms of one class are one) keeps its class (a cluster reaching across a wall cannot take the wall pixels the field is sure of); null: none kept for it (published). 0.1 with share 0.1: mIoU* >= mIoU on three seeds (benchmarks/RESULTS.md)
 panoptic_classes: denoised  # the classes fused with the instances for PQ: raw (one instance of several raw classes splits into several segments) or denoised
 min_class_fraction: 0.005  # the Panoptic Lifting filter, for pq_scene_filtered
+protocol: benchmark  # rules of mIoU, mAcc, mCov, mWCov: benchmark (one confusion matrix per scene; best IoU per (class, id)) or pvlff (the paper's evaluator: per-view means, the largest intersection, an id with its majority class; src/pvlff/inference/paper_protocol.py); PQ^scene always follows the benchmark
 points: true  # also query the field at the scene's labelled points (3D metrics, PLY export)
 panels: true  # a PNG panel per view and the hierarchy figure

@@ -53,6 +53,9 @@ def test_metrics_json_has_every_key_for_views_points_and_the_baseline(evaluated,
         for key in KEYS:
             assert 0 <= scores[key] <= 100, (key, scores[key])
     assert saved["miou"] > 0 and saved["mcov"] > 0 and saved["points"]["miou"] > 0
+    # per-frame PQ: each view alone, for views (the field's and the teachers'), not for points
+    assert 0 <= saved["pq_frame"] <= 100 and 0 <= saved["baseline_2d"]["pq_frame"] <= 100
+    assert saved["points"]["pq_frame"] is None
     table, per_class = (out / "metrics.md").read_text().split("\n\nPer class")
     assert table.count("\n") == 4 and "2D teachers alone" in table and "scene points" in table
     # where the error is: every class of the PQ, and the instance counts
@@ -73,6 +76,17 @@ def test_metrics_json_has_every_key_for_views_points_and_the_baseline(evaluated,
     # the tiny field predicts no thing class yet; the teachers do, with ids per frame: many segments
     assert saved["baseline_2d"]["thing_instances"]["predicted"] > saved["thing_instances"]["gt"]
     assert "Thing instances:" in per_class
+
+
+def test_the_paper_protocol_rescores_semantics_and_coverage_and_keeps_the_benchmarks_pq(run, evaluated, tmp_path):
+    benchmark, _ = evaluated
+    paper = evaluate(eval_config(run, tmp_path, ["protocol=pvlff", "panels=false", "points=false"]))
+    assert paper["settings"]["protocol"] == "pvlff"
+    for key in ("pq_scene", "pq_scene_filtered", "pq_frame", "pq_things", "pq_stuff"):
+        assert paper[key] == benchmark[key], key
+    assert paper["miou"] != benchmark["miou"] and paper["baseline_2d"]["miou"] != benchmark["baseline_2d"]["miou"]
+    # (coverage's rules differ where an id spans classes or a mask's best IoU is not its largest
+    # intersection: tests/test_metrics.py works those cases by hand)
 
 
 def test_the_rendered_views_score_as_the_train_stage_scored_them(run, evaluated):

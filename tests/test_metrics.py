@@ -131,3 +131,97 @@ def test_coverage_per_class():
     gi = np.array([1] * 4 + [2] * 2 + [0] * 2)
     out = instance_coverage(np.array([5, 5, 5, 6, 6, 6, -1, -1]), gs, gi, THINGS)
     assert out["per_class"] == pytest.approx({CHAIR: 75.0, SOFA: 100 * 2 / 3})
+
+
+def test_gt_instance_id_0_is_never_an_instance():
+    # a chair (id 1, 4 px) and 2 thing pixels without an instance id: only the chair is covered
+    gs = np.array([CHAIR] * 6)
+    gi = np.array([1, 1, 1, 1, 0, 0])
+    pred = np.array([5, 5, 5, 5, 6, 6])
+    out = instance_coverage(pred, gs, gi, THINGS)
+    assert out["instances"] == 1 and out["mcov"] == 100.0
+
+
+def test_per_frame_pq_matches_ids_within_each_view_only():
+    from pvlff.inference.metrics import per_frame_panoptic_quality
+
+    # one chair seen in two views, called 1 in the first and 2 in the second
+    gs = np.full((2, 5), CHAIR)
+    gi = np.ones((2, 5), int)
+    pi = np.array([[1] * 5, [2] * 5])
+    assert pq(gs, pi, gs, gi)["pq"] == 0.0  # PQ^scene: two segments for one chair
+    assert per_frame_panoptic_quality(gs, pi, gs, gi, THINGS) == 100.0
+    # a view with only void is left out of the mean; none left is None
+    void_view = np.zeros((1, 5), int)
+    both = per_frame_panoptic_quality(
+        np.concatenate([gs[:1], void_view]), np.concatenate([pi[:1], void_view]),
+        np.concatenate([gs[:1], void_view]), np.concatenate([gi[:1], void_view]), THINGS,
+    )  # fmt: skip
+    assert both == 100.0
+    assert per_frame_panoptic_quality(void_view, void_view, void_view, void_view, THINGS) is None
+
+
+def test_paper_protocol_miou_averages_each_class_over_the_views_that_hold_it():
+    from pvlff.inference.paper_protocol import per_view_semantic_scores
+
+    # view 0 holds classes 1 and 2; view 1 holds class 1 only, and predicts 2 where GT is 1
+    gt = np.array([[1, 1, 2, 2], [1, 1, 1, 1]])
+    pred = np.array([[1, 1, 2, 2], [1, 1, 2, 2]])
+    out = per_view_semantic_scores(pred, gt, num_classes=3)
+    # class 1: view 0 IoU 1, view 1 IoU 2/4 -> 0.75; class 2: view 0 only (its FPs in view 1,
+    # whose GT lacks it, never count) -> 1. mIoU = 87.5; one confusion matrix would give
+    # class 1 4/6, class 2 2/4 -> 58.3
+    assert out["miou"] == pytest.approx(87.5)
+    assert out["iou"][1] == pytest.approx(0.75) and out["iou"][2] == pytest.approx(1.0)
+    assert out["macc"] == pytest.approx(87.5)  # class 1: (1 + 0.5) / 2, class 2: 1
+    assert list(out["counts"]) == [0, 2, 1]
+    assert semantic_scores(pred, gt, 3)["miou"] == pytest.approx(100 * (4 / 6 + 2 / 4) / 2)
+
+
+def test_paper_protocol_miou_counts_a_pixel_predicted_void_as_a_miss():
+    from pvlff.inference.paper_protocol import per_view_semantic_scores
+
+    out = per_view_semantic_scores(np.array([[1, 0]]), np.array([[1, 1]]), num_classes=2)
+    assert out["miou"] == pytest.approx(50.0) and out["macc"] == pytest.approx(50.0)
+
+
+def test_paper_protocol_scenes_add_up_their_per_class_statistics():
+    from pvlff.inference.paper_protocol import per_view_semantic_scores, semantic_totals
+
+    a = per_view_semantic_scores(np.array([[1, 1]]), np.array([[1, 1]]), 3)  # class 1: 1 view, IoU 1
+    b = per_view_semantic_scores(np.array([[2, 2], [1, 2]]), np.array([[1, 1], [1, 1]]), 3)  # class 1: 0, 0.5
+    total = semantic_totals({k: a["sums"][k] + b["sums"][k] for k in ("iou", "acc")}, a["counts"] + b["counts"])
+    assert total["iou"][1] == pytest.approx(0.5)  # (1 + 0 + 0.5) / 3 views, not the mean of the scenes' means
+
+
+def test_paper_protocol_coverage_takes_the_largest_intersection_not_the_best_iou():
+    from pvlff.inference.paper_protocol import largest_intersection_coverage
+
+    # a chair of 4 px: prediction 7 covers 3 of them but spreads over 6 more (IoU 3/10),
+    # prediction 8 is exactly 1 of its pixels (IoU 1/4): the largest intersection is 7
+    gs = np.array([CHAIR] * 4 + [WALL] * 6)
+    gi = np.array([1] * 4 + [0] * 6)
+    pred = np.array([7, 7, 7, 8] + [7] * 6)
+    out = largest_intersection_coverage(pred, gs, gi, THINGS)
+    assert out["mcov"] == pytest.approx(30.0)
+    # ties go to the smaller predicted id, and id 0 is an instance like any other
+    tie = largest_intersection_coverage(np.array([3, 3, 0, 0]), np.full(4, CHAIR), np.ones(4, int), THINGS)
+    assert tie["mcov"] == pytest.approx(50.0)  # id 0 (2 px of 4) wins the tie against 3
+
+
+def test_paper_protocol_gt_instance_is_an_id_with_its_majority_class_and_all_its_pixels():
+    from pvlff.inference.paper_protocol import largest_intersection_coverage
+
+    # instance 1: 3 chair pixels and 1 wall pixel -> a chair of area 4, predicted exactly by 5;
+    # instance 2: 3 wall pixels and 1 sofa pixel -> a wall, not a thing; id 0 is no instance
+    gs = np.array([CHAIR, CHAIR, CHAIR, WALL, WALL, WALL, WALL, SOFA, SOFA])
+    gi = np.array([1, 1, 1, 1, 2, 2, 2, 2, 0])
+    pred = np.array([5, 5, 5, 5, 6, 6, 6, 6, 6])
+    out = largest_intersection_coverage(pred, gs, gi, THINGS)
+    assert out["instances"] == 1 and out["mcov"] == 100.0 and out["per_class"] == {CHAIR: 100.0}
+    # the benchmark's rule has two thing instances, (chair, 1): 3 pixels, best IoU 3/4, and
+    # (sofa, 2): 1 pixel, best IoU 1/5
+    assert instance_coverage(pred, gs, gi, THINGS)["mcov"] == pytest.approx(100 * (0.75 + 0.2) / 2)
+    # a tie of classes takes the smaller class id
+    tied = largest_intersection_coverage(np.ones(2, int), np.array([SOFA, CHAIR]), np.ones(2, int), THINGS)
+    assert tied["per_class"] == {CHAIR: 100.0}

@@ -135,6 +135,28 @@ def scene_panoptic_quality(
     }
 
 
+def per_frame_panoptic_quality(
+    pred_semantic: np.ndarray,
+    pred_instance: np.ndarray,
+    gt_semantic: np.ndarray,
+    gt_instance: np.ndarray,
+    thing_classes: Iterable[int],
+    void_class: int = 0,
+) -> float | None:
+    """The mean over views [V, H, W] of each view's PQ on its own (its ids matched within that view
+    only, so an id that changes between views costs nothing): the fair score of a 2D teacher,
+    beside PQ^scene. Views without an evaluated class are left out; None when none is left."""
+    _check_shapes(
+        pred_semantic=pred_semantic, pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance
+    )
+    scores = [
+        scene_panoptic_quality(*view, thing_classes, void_class)
+        for view in zip(pred_semantic, pred_instance, gt_semantic, gt_instance, strict=True)
+    ]
+    kept = [s["pq"] for s in scores if s["per_class"]]
+    return float(np.mean(kept)) if kept else None
+
+
 def confusion_matrix(pred: np.ndarray, gt: np.ndarray, num_classes: int, void_class: int = 0) -> np.ndarray:
     """[num_classes, num_classes] pixel counts, rows GT and columns prediction, GT void removed."""
     p, g = _check_shapes(pred=pred, gt=gt)
@@ -165,12 +187,12 @@ def instance_coverage(
     gt_instance: np.ndarray,
     thing_classes: Iterable[int],
 ) -> dict:
-    """mCov: the mean over GT thing instances (one per (class, id), over all views) of the best
-    IoU with any predicted instance (class-agnostic; ids < 0 are no instance); mWCov weights each
-    GT instance by its area; `per_class` is mCov over each thing class's GT instances.
-    Returns {"mcov", "mwcov", "instances", "per_class": {class: mcov}}."""
+    """mCov: the mean over GT thing instances (one per (class, id), over all views; id 0 is none,
+    never an instance) of the best IoU with any predicted instance (class-agnostic; ids < 0 are no
+    instance); mWCov weights each GT instance by its area; `per_class` is mCov over each thing
+    class's GT instances. Returns {"mcov", "mwcov", "instances", "per_class": {class: mcov}}."""
     pi, gs, gi = _check_shapes(pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance)
-    things = np.isin(gs, np.asarray(list(thing_classes), dtype=np.int64))
+    things = np.isin(gs, np.asarray(list(thing_classes), dtype=np.int64)) & (gi != 0)
     if not things.any():
         return {"mcov": 0.0, "mwcov": 0.0, "instances": 0, "per_class": {}}
     stride = int(gi.max()) + 1

@@ -244,7 +244,11 @@ def evaluate(cfg: DictConfig) -> dict:
     views = render_views(module, scene, frames, prompts, cfg.chunk)
     check_finite(views, caches["checkpoint"])
     gt = leave_out_unscored(scene.semantic[frames], scene.instance[frames], prompts, scene.classes.void_id)
-    scoring = {"min_class_fraction": cfg.min_class_fraction, "panoptic_classes": cfg.panoptic_classes}
+    scoring = {
+        "min_class_fraction": cfg.min_class_fraction,
+        "panoptic_classes": cfg.panoptic_classes,
+        "protocol": cfg.protocol,
+    }
 
     clusters_path = caches["checkpoint"].with_suffix(".clusters.npz")
     pred, clusters, leaf = segment_views(cfg, views, prompts, clusters_path, step, scene.classes)
@@ -276,6 +280,7 @@ def evaluate(cfg: DictConfig) -> dict:
         "denoise_stuff_margin": cfg.denoise_stuff_margin,
         "panoptic_classes": cfg.panoptic_classes,
         "min_class_fraction": cfg.min_class_fraction,
+        "protocol": cfg.protocol,
         "train_overrides": train_overrides(run),
     }
     table = metrics_table(metrics)
@@ -328,4 +333,5 @@ def score_points(cfg, module, scene: Scene, prompts: Prompts | None, clusters, o
         classes,
         min_class_fraction=cfg.min_class_fraction,
         panoptic_classes=cfg.panoptic_classes,
+        protocol=cfg.protocol,
     )

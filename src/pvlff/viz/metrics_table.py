@@ -7,6 +7,7 @@ COLUMNS = (
     ("pq_scene_filtered", "PQ^scene (filtered)"),
     ("pq_things", "PQ things"),
     ("pq_stuff", "PQ stuff"),
+    ("pq_frame", "PQ per frame"),
     ("sq", "SQ"),
     ("rq", "RQ"),
     ("miou", "mIoU"),
