@@ -4,8 +4,8 @@ defaults:
   - hydra: default
   - data: builtin
   - classes: panoptic21  # the target class set of real datasets' readers
-  - teacher/vl: simulated_lseg
-  - teacher/instance: simulated_sam  # the SAM stand-in (scenes with GT); multiscale needs none, sam is the real one
+  - teacher/vl: realistic_lseg  # the LSeg stand-in that errs as CLIP-family models do (scenes with GT); simulated_lseg: the clean one; openclip, lseg: real
+  - teacher/instance: realistic_sam  # the SAM stand-in that errs as SAM does (scenes with GT); simulated_sam: the clean one; multiscale needs no GT; sam is the real one
   - model: pvlff
   - instance_training: published  # or pvlff: this project's (builtin_cpu)
   - trainer: default

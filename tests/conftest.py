@@ -74,11 +74,11 @@ def small_scene(small_scene_dir):
 
 @pytest.fixture(scope="session")
 def cache_root(small_scene_dir, tmp_path_factory) -> Path:
-    """Teacher caches of the small scene: simulated LSeg, the DINO stand-in and multi-scale masks."""
+    """Teacher caches of the small scene: the default LSeg and SAM stand-ins, and the DINO stand-in."""
     from pvlff.stages.precompute import precompute
 
     root = tmp_path_factory.mktemp("cache")
-    for vl in ("simulated_lseg", "random_conv"):
+    for vl in ("realistic_lseg", "random_conv"):
         precompute(
             compose_config(
                 "precompute",

@@ -1,4 +1,4 @@
-# A STAND-IN for SAM on scenes with ground truth: whole objects and their parts, nested, with
+# The CLEAN SAM stand-in on scenes with ground truth (its whole-object masks are the GT objects): whole objects and their parts, nested, with
 # SAM's imperfections (see src/pvlff/teachers/simulated_sam.py). Offline, no model.
 _target_: pvlff.teachers.simulated_sam.SimulatedSam
 name: simulated_sam

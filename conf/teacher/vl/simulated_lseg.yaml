@@ -1,4 +1,4 @@
-# A STAND-IN for LSeg on scenes with ground-truth classes (see pvlff/teachers/simulated_lseg.py).
+# The CLEAN LSeg stand-in (the exact class embeddings, confused per instance) on scenes with ground-truth classes (see pvlff/teachers/simulated_lseg.py).
 _target_: pvlff.teachers.simulated_lseg.SimulatedLSeg
 name: simulated_lseg
 text_encoder:

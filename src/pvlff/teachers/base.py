@@ -6,6 +6,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 
 import numpy as np
+from scipy import ndimage
 
 from data_modules.scene import Frame, Scene
 
@@ -40,7 +41,7 @@ class FeatureTeacher(ABC):
         """[P, C] float32 L2-normalised prompt embeddings in the feature space."""
         raise NoTextEncoderError(
             f"teacher {self.name!r} has no text side: semantic (prompt) queries need a vision-language "
-            "teacher such as teacher/vl=simulated_lseg, openclip or lseg"
+            "teacher such as teacher/vl=realistic_lseg, openclip or lseg"
         )
 
 
@@ -91,6 +92,16 @@ def filter_masks(masks: np.ndarray, min_area: int, max_iou: float) -> np.ndarray
         if not kept or iou[i, kept].max() <= max_iou:
             kept.append(i)
     return masks[big[kept]]
+
+
+def jitter_mask(mask: np.ndarray, pixels: int, rng: np.random.Generator) -> np.ndarray:
+    """A mask [H, W] grown or shrunk by up to `pixels` (never emptied), as a mask teacher's
+    boundaries wander."""
+    step = int(rng.integers(-pixels, pixels + 1))
+    if step == 0:
+        return mask
+    moved = (ndimage.binary_dilation if step > 0 else ndimage.binary_erosion)(mask, iterations=abs(step))
+    return moved if moved.any() else mask
 
 
 def require_ground_truth(scene: Scene, teacher: str, instead: str) -> int:

@@ -14,7 +14,7 @@ from scipy import ndimage
 from skimage.segmentation import felzenszwalb
 
 from data_modules.scene import Frame, Scene
-from pvlff.teachers.base import InstanceTeacher, filter_masks, ground_truth_segments, require_ground_truth
+from pvlff.teachers.base import InstanceTeacher, filter_masks, ground_truth_segments, jitter_mask, require_ground_truth
 
 
 class SimulatedSam(InstanceTeacher):
@@ -42,19 +42,11 @@ class SimulatedSam(InstanceTeacher):
             scene, "the simulated SAM needs them", "the real one (teacher/instance=sam)"
         )
 
-    def _jitter(self, mask: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """The mask grown or shrunk by up to `jitter_pixels` (never emptied)."""
-        step = int(rng.integers(-self.jitter_pixels, self.jitter_pixels + 1))
-        if step == 0:
-            return mask
-        moved = (ndimage.binary_dilation if step > 0 else ndimage.binary_erosion)(mask, iterations=abs(step))
-        return moved if moved.any() else mask
-
     def __call__(self, frame: Frame) -> np.ndarray:
         segment = ground_truth_segments(frame, self.void_id)
         rng = np.random.default_rng([self.seed, frame.index])  # the same masks for a frame on every run
         objects = [segment == s for s in np.unique(segment[segment >= 0])]  # [H, W] each
-        masks = [self._jitter(m, rng) for m in objects if rng.random() >= self.miss_probability]
+        masks = [jitter_mask(m, self.jitter_pixels, rng) for m in objects if rng.random() >= self.miss_probability]
         for i, a in enumerate(objects):  # touching objects, now and then seen as one
             touching = [b for b in objects[i + 1 :] if (ndimage.binary_dilation(a) & b).any()]
             for b in touching:

@@ -1,0 +1,206 @@
+"""The scene suite: train and evaluate one config over a split of built-in rooms and write one
+table (per room, and mean ± sd over rooms and seeds), naming the split and the commit.
+
+- `draw`: write conf/suite/test.yaml from conf/suite/test_rule.yaml (done once, before any test
+  room is scored; tests/test_suite.py checks the file is the rule's draw).
+- `run --split dev|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [-- pvlff-train overrides]`: for every room,
+  generate it (skipped when up to date), then `pvlff-train experiment=builtin_cpu
+  evaluate_after=true` into outputs/suite/<tag>/<room>/seed<k> (teacher caches computed on
+  demand; a finished run is skipped, an interrupted one resumes: the suite can run in parts),
+  then the table: outputs/suite/<tag>/<split>.md and .json, and benchmarks/results/suite_<tag>_<split>.json.
+
+Tune on dev, report on test: a default chosen by looking at test scores is a defect.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+from omegaconf import OmegaConf
+from results_file import write_result
+
+from data_modules.classes import ClassSet
+from data_modules.procedural.generator import scene_rngs
+from data_modules.procedural.layout import LayoutError, build_room
+from pvlff.config import config_dir
+
+BIN = Path(sys.executable).parent
+SUITE = config_dir() / "suite"
+COLUMNS = {  # key in eval/metrics.json -> column title
+    "pq_scene": "PQ^scene",
+    "pq_things": "PQ things",
+    "pq_stuff": "PQ stuff",
+    "pq_frame": "PQ per frame",
+    "miou": "mIoU",
+    "miou_denoised": "mIoU*",
+    "mcov": "mCov",
+    "mwcov": "mWCov",
+}
+
+
+def scene_overrides(room: dict) -> list[str]:
+    """pvlff-generate overrides of a suite room (its `scene` deltas as dotted keys, values as YAML)."""
+
+    def walk(prefix: str, value) -> list[str]:
+        if isinstance(value, dict):
+            return [o for k, v in value.items() for o in walk(f"{prefix}.{k}", v)]
+        return [f"{prefix}={json.dumps(value)}"]
+
+    return [*walk("scene", room["scene"]), f"scene.name={room['name']}", f"seed={room['seed']}"]
+
+
+def draw_room(rule, base, seed: int, classes: ClassSet) -> dict:
+    """One test room of the rule (conf/suite/test_rule.yaml): the first draw whose layout places."""
+    rng = np.random.default_rng([rule.rule_seed, seed])
+    for _ in range(rule.redraws):
+        size = [round(float(rng.uniform(*rule.size[a])), 1) for a in ("x", "y", "z")]
+        counts = {}
+        for name, count in base.counts.items():
+            low = 1 if name in rule.at_least_one else 0
+            counts[name] = max(low, int(count) + int(rng.integers(rule.count_delta[0], rule.count_delta[1] + 1)))
+        jitter = rng.uniform(-rule.light_position_jitter, rule.light_position_jitter, np.shape(base.lighting.positions))
+        positions = np.clip(np.asarray(base.lighting.positions) + jitter, 0.1, 0.95).round(3).tolist()
+        scale = rng.uniform(*rule.light_intensity_scale, len(base.lighting.intensities))
+        intensities = (np.asarray(base.lighting.intensities) * scale).round(3).tolist()
+        scene = {
+            "room": {"size": size},
+            "counts": counts,
+            "lighting": {"positions": positions, "intensities": intensities},
+            "render": {"ambient": round(float(rng.uniform(*rule.ambient)), 3)},
+        }
+        candidate = OmegaConf.merge(base, scene)
+        try:
+            build_room(candidate, classes, scene_rngs(seed)[0])
+        except LayoutError:
+            continue
+        return {"name": rule.name, "seed": seed, "scene": scene}
+    raise LayoutError(f"test room seed {seed}: no placeable layout in {rule.redraws} draws of the rule")
+
+
+def draw_test_rooms() -> dict:
+    rule = OmegaConf.load(SUITE / "test_rule.yaml")
+    base = OmegaConf.load(config_dir() / "scene" / "room.yaml")
+    classes = ClassSet.from_config(OmegaConf.load(config_dir() / "classes" / "panoptic21.yaml"))
+    rooms = [draw_room(rule, base, int(s), classes) for s in rule.seeds]
+    return {"split": "test", "rooms": rooms}
+
+
+def write_test_split() -> Path:
+    path = SUITE / "test.yaml"
+    header = (
+        "# The test rooms, drawn by conf/suite/test_rule.yaml (benchmarks/suite.py draw): report here, never tune.\n"
+    )
+    path.write_text(header + OmegaConf.to_yaml(OmegaConf.create(draw_test_rooms())))
+    return path
+
+
+def commit() -> str:
+    out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
+    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+    return (out.stdout.strip() or "unknown") + ("+changes" if dirty.stdout.strip() else "")
+
+
+def run_room(room: dict, seed: int, folder: Path, overrides: list[str]) -> dict:
+    """Generate a room and train + evaluate on it into `folder` (skipped when finished there)."""
+    generate = scene_overrides(room)
+    subprocess.run([BIN / "pvlff-generate", *generate, "progress=false"], check=True)
+    scene = f"{room['name']}-s{room['seed']}"
+    train = [
+        "experiment=builtin_cpu",
+        f"data.scene={scene}",
+        f"seed={seed}",
+        "evaluate_after=true",
+        "eval_overrides=['panels=false']",
+        "trainer.enable_progress_bar=false",
+        f"hydra.run.dir={folder}",
+        *overrides,
+    ]
+    if not (folder / "eval" / "metrics.json").is_file():
+        subprocess.run([BIN / "pvlff-train", *train], check=True, env=os.environ)
+    return json.loads((folder / "eval" / "metrics.json").read_text())
+
+
+def mean_sd(values: list[float | None]) -> str:
+    v = [x for x in values if x is not None]
+    if not v:
+        return "–"
+    return f"{np.mean(v):.1f} ± {np.std(v, ddof=1):.1f}" if len(v) > 1 else f"{v[0]:.1f}"
+
+
+def table(rows: list[dict], split: str, tag: str, revision: str) -> str:
+    head = (
+        f"Scene suite, split **{split}**, config `{tag}`, commit {revision}; seeds {sorted({r['seed'] for r in rows})}."
+    )
+    titles = ["room", "seed", *COLUMNS.values(), "2D mIoU", "2D PQ per frame", "2D mCov"]
+    lines = [head, "", "| " + " | ".join(titles) + " |", "|---" * len(titles) + "|"]
+
+    def cells(r) -> list[str]:
+        m, b = r["metrics"], r["metrics"]["baseline_2d"]
+        own = [m.get(k) for k in COLUMNS]
+        return [*own, b.get("miou"), b.get("pq_frame"), b.get("mcov")]
+
+    for r in rows:
+        lines.append(f"| {r['scene']} | {r['seed']} | " + " | ".join(mean_sd([c]) for c in cells(r)) + " |")
+    columns = list(zip(*[cells(r) for r in rows], strict=True))
+    lines.append("| **mean ± sd** | | " + " | ".join(mean_sd(list(c)) for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only: list[str] | None = None) -> dict:
+    """Every room of `split` (or those named in `only`, e.g. room-s0) at every seed, then the table."""
+    rooms = OmegaConf.to_container(OmegaConf.load(SUITE / f"{split}.yaml"))["rooms"]
+    rooms = [r for r in rooms if not only or f"{r['name']}-s{r['seed']}" in only]
+    out = Path(os.environ.get("PVLFF_OUTPUTS", "outputs")) / "suite" / tag
+    rows = []
+    for room in rooms:
+        for seed in seeds:
+            scene = f"{room['name']}-s{room['seed']}"
+            metrics = run_room(room, seed, out / scene / f"seed{seed}", overrides)
+            rows.append({"scene": scene, "seed": seed, "metrics": metrics})
+    revision = commit()
+    text = table(rows, split, tag, revision)
+    print(text)
+    (out / f"{split}.md").write_text(text + "\n")
+    keys = [*COLUMNS, "baseline_2d"]
+    figures = {
+        "split": split,
+        "tag": tag,
+        "commit": revision,
+        "overrides": overrides,
+        "rows": [
+            {
+                "scene": r["scene"],
+                "seed": r["seed"],
+                **{k: r["metrics"].get(k) for k in keys if k != "baseline_2d"},
+                "baseline_2d": {
+                    k: r["metrics"]["baseline_2d"].get(k) for k in ("miou", "pq_frame", "pq_scene", "mcov")
+                },
+            }
+            for r in rows
+        ],  # fmt: skip
+    }
+    (out / f"{split}.json").write_text(json.dumps(figures, indent=1))
+    return write_result(f"suite_{tag}_{split}", figures)
+
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("draw", help="write conf/suite/test.yaml from its rule")
+    run = sub.add_parser("run", help="train and evaluate over a split")
+    run.add_argument("--split", choices=["dev", "test"], required=True)
+    run.add_argument("--seeds", nargs="+", type=int, default=[0])
+    run.add_argument("--tag", default="default")
+    run.add_argument("--rooms", nargs="+", help="only these rooms of the split (e.g. room-s0)")
+    run.add_argument("overrides", nargs="*", help="pvlff-train overrides (after --)")
+    args = parser.parse_args()
+    if args.command == "draw":
+        print(f"wrote {write_test_split()}")
+    else:
+        run_split(args.split, args.seeds, args.tag, args.overrides, args.rooms)

@@ -1,0 +1,61 @@
+"""benchmarks/suite.py: the split files are what they say (the test rooms are the rule's draw,
+disjoint from dev), a room's settings reach the generator, and the table's means are right."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from omegaconf import OmegaConf
+
+from conftest import compose_config
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture
+def suite(monkeypatch):
+    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
+    import suite
+
+    return suite
+
+
+def test_the_test_split_is_the_rules_draw_and_shares_no_room_with_dev(suite):
+    committed = OmegaConf.to_container(OmegaConf.load(suite.SUITE / "test.yaml"))
+    assert committed == suite.draw_test_rooms()  # nobody picked or edited a test room
+    dev = OmegaConf.to_container(OmegaConf.load(suite.SUITE / "dev.yaml"))
+    assert dev["split"] == "dev" and [r["seed"] for r in dev["rooms"]] == [0, 1, 2]
+    assert len(committed["rooms"]) >= 5
+    names = lambda split: {f"{r['name']}-s{r['seed']}" for r in split["rooms"]}  # noqa: E731
+    assert not names(dev) & names(committed)
+    rule = OmegaConf.load(suite.SUITE / "test_rule.yaml")
+    for room in committed["rooms"]:
+        x, y, z = room["scene"]["room"]["size"]
+        assert rule.size.x[0] <= x <= rule.size.x[1] and rule.size.z[0] <= z <= rule.size.z[1]
+        assert all(room["scene"]["counts"][c] >= 1 for c in rule.at_least_one)
+
+
+def test_a_rooms_settings_reach_the_generators_config(suite):
+    room = OmegaConf.to_container(OmegaConf.load(suite.SUITE / "test.yaml"))["rooms"][0]
+    cfg = compose_config("generate", suite.scene_overrides(room))
+    assert cfg.seed == room["seed"] and cfg.scene_dir.endswith(f"{room['name']}-s{room['seed']}")
+    assert list(cfg.scene.room.size) == room["scene"]["room"]["size"]
+    assert dict(cfg.scene.counts) == room["scene"]["counts"]
+    assert cfg.scene.render.ambient == room["scene"]["render"]["ambient"]
+    assert [list(p) for p in cfg.scene.lighting.positions] == room["scene"]["lighting"]["positions"]
+    dev_room = compose_config("generate", suite.scene_overrides({"name": "room", "seed": 1, "scene": {}}))
+    assert dev_room.scene == compose_config("generate", []).scene and dev_room.seed == 1
+
+
+def test_the_table_gives_each_room_and_the_mean_and_sd_over_rooms(suite):
+    def metrics(pq):
+        scores = dict.fromkeys(suite.COLUMNS, pq)
+        return {**scores, "baseline_2d": {"miou": 10.0, "pq_frame": None, "mcov": 5.0}}
+
+    rows = [{"scene": "a", "seed": 0, "metrics": metrics(60.0)}, {"scene": "b", "seed": 0, "metrics": metrics(70.0)}]
+    text = suite.table(rows, "dev", "default", "abc123")
+    assert "split **dev**" in text and "abc123" in text
+    assert "| a | 0 | 60.0 |" in text and "| b | 0 | 70.0 |" in text
+    assert "| **mean ± sd** | | 65.0 ± 7.1 |" in text  # sample sd of 60 and 70
+    assert text.rstrip().endswith("| 10.0 ± 0.0 | – | 5.0 ± 0.0 |")
