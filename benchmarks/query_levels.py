@@ -19,7 +19,7 @@ from hydra import compose, initialize_config_dir
 from results_file import write_result
 
 from pvlff.config import config_dir
-from pvlff.inference.relevancy import best_level, match_levels, relevancy
+from pvlff.inference.relevancy import best_level, match_levels, relevancy, relevancy_scale
 from pvlff.inference.scoring import score
 from pvlff.stages.evaluate import labels, load_field, render_views, segment_views, semantic_prompts
 from pvlff.stages.query import by_level, embed, scene_points, text_teacher
@@ -67,8 +67,10 @@ def main() -> None:
     emb = embed(text_teacher(train_cfg, args.run_dir), things + list(qcfg.relevancy.negatives))
     pq_at: dict[int, dict] = {}  # level -> class -> PQ, scored once a level
     rows = {}
+    negatives = emb[len(things) :]
+    scale = relevancy_scale(qcfg.relevancy.scale, at_points["semantic"], negatives)
     for name, q in zip(things, emb[: len(things)], strict=True):
-        rel = relevancy(at_points["semantic"], q, emb[len(things) :], qcfg.relevancy.temperature)
+        rel = relevancy(at_points["semantic"], q, negatives, qcfg.relevancy.temperature, scale)
         chosen = best_level(match_levels(point_levels, rel >= qcfg.relevancy.threshold, qcfg.match.min_share))
         for level in {0, chosen.level}:
             if level not in pq_at:

@@ -23,11 +23,14 @@ seed: 0
 chunk: 2048  # rays (or points) per forward pass
 relevancy:
   negatives: [object, things, stuff, texture]  # LERF's canonical phrases
+  scale: 1.0  # what a cosine lead is measured in: 1 (raw cosines, as LERF) or scene (the spread of the scene's own similarities to the negatives, read from its points without labels)
   temperature: 10.0  # on cosine similarities (LERF: 1, which keeps relevancy within 0.35-0.65 for the margins seen here)
-  # a point or pixel matches where its relevancy reaches this: 0.95 at temperature 10 is a cosine lead
-  # of 0.29 over every negative; on room-s0's points, class names then match their class at mean IoU
-  # 0.84 (0.5, a lead of 0: 0.11; benchmarks/RESULTS.md)
-  threshold: 0.95
+  # a point or pixel matches where its relevancy reaches this: 0.7 at temperature 10 is a cosine
+  # lead of 0.085 over every negative. Chosen on the dev rooms with the default (realistic) teacher,
+  # whose cosines sit within a few hundredths (benchmarks/phrase_queries.py, benchmarks/RESULTS.md):
+  # class names match their class at IoU 0.60 on room-s0, where 0.95 (fitted to the clean
+  # stand-in's exact embeddings) matched nothing
+  threshold: 0.7
 match:
   level: auto  # auto: per phrase, the hierarchy level whose segments best cover the matching points; or a level (0: the leaves)
   min_share: 0.5  # an instance matches where at least this share of its points match

@@ -127,3 +127,26 @@ def test_a_run_without_a_text_side_is_refused_by_name(small_scene_dir, cache_roo
     cfg = compose_config("query", [f"run_dir={dino}", f"output_dir={tmp_path / 'q'}", "phrases=[sofa]"])
     with pytest.raises(NoTextEncoderError, match=f"{dino}: its semantic teacher .* has no text side"):
         query(cfg)
+
+
+def test_relevancy_on_the_scenes_own_scale_is_the_same_for_a_teacher_of_any_similarity_range():
+    from pvlff.inference.relevancy import relevancy_scale
+
+    rng = np.random.default_rng(0)
+    text = np.linalg.qr(rng.normal(size=(32, 6)))[0].T  # [6, 32] orthonormal: query, 4 negatives, 1 more
+    query, negatives = text[0], text[1:5]
+    side = np.linalg.qr(np.concatenate([text.T, rng.normal(size=(32, 1))], 1))[0][:, -1]  # shared by no prompt
+    mix = rng.dirichlet(np.ones(6), 200) @ text  # [200, 32] points, mixtures of the prompts
+    mix /= np.linalg.norm(mix, axis=1, keepdims=True)
+    # an exact embedding (cosines up to 1) and a CLIP-like one (the same, mostly a shared direction)
+    exact, clip = mix, 0.25 * mix + np.sqrt(1 - 0.25**2) * side
+    rel = {}
+    for name, feats in (("exact", exact), ("clip", clip)):
+        scale = relevancy_scale("scene", feats, negatives)
+        rel[name] = relevancy(feats, query, negatives, 2.0, scale)
+        raw = relevancy(feats, query, negatives, 10.0, relevancy_scale(1.0, feats, negatives))
+        rel[f"{name}_raw"] = raw
+    np.testing.assert_allclose(rel["exact"], rel["clip"], atol=1e-5)
+    assert (rel["exact_raw"] >= 0.95).sum() > 10 * max((rel["clip_raw"] >= 0.95).sum(), 1)  # raw cosines: not
+    with pytest.raises(ValueError, match="relevancy.scale must be 'scene' or a positive number"):
+        relevancy_scale("auto", exact, negatives)

@@ -106,8 +106,10 @@ def test_teacher_feature_is_the_nearest_cell(small_scene, caches):
     batch = sampler.sample(np.random.default_rng(2))
     pix = (batch["uv"].numpy() - 0.5).astype(int)[:, ::-1]
     grid = features.frame(2)
+    step = small_scene.image_size[0] // grid.shape[0]  # pixels per teacher cell (the teacher's downscale)
+    assert step > 1 and small_scene.image_size[1] // grid.shape[1] == step
     for k in range(0, len(pix), 37):
-        cell = grid[pix[k, 0] // 4, pix[k, 1] // 4]  # features at 1/4 resolution
+        cell = grid[pix[k, 0] // step, pix[k, 1] // step]
         np.testing.assert_array_equal(batch["teacher"][k].numpy(), cell.astype(np.float32))
 
 

@@ -40,7 +40,7 @@ def test_both_offline_teachers_are_cached_with_pictures(entries, small_scene):
     _, found = entries
     features, masks = FeatureCache(found["vl"]), MaskCache(found["instance"])
     assert len(features) == len(masks) == small_scene.num_frames
-    assert features.shape == (9, 12, 384) and features.meta["has_text"]
+    assert features.shape == (18, 24, 384) and features.meta["has_text"]  # half of 36 x 48
     f = features.frame(0)
     assert isinstance(f, np.memmap) and f.dtype == np.float16 and not f.flags.writeable
     m = masks.frame(0)
@@ -74,7 +74,7 @@ def test_other_settings_make_a_new_entry_and_keep_the_old(entries, small_scene_d
     root, found = entries
     other = precompute(_cfg(small_scene_dir, root, ["teacher.vl.noise_std=0.05", "~teacher/instance"]))
     assert set(other) == {"vl"} and other["vl"] != found["vl"]
-    assert FeatureCache(found["vl"]).meta["settings"]["noise_std"] == 0.02
+    assert FeatureCache(found["vl"]).meta["settings"]["noise_std"] == 0.045
     assert FeatureCache(other["vl"]).meta["settings"]["noise_std"] == 0.05
 
 

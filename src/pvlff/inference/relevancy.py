@@ -16,16 +16,53 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def relevancy(features: np.ndarray, query: np.ndarray, negatives: np.ndarray, temperature: float) -> np.ndarray:
-    """features [..., C] (any norm), query [C] and negatives [M, C] unit -> relevancy [...] in (0, 1):
-    min over negatives of exp(t q) / (exp(t q) + exp(t n)) with q, n cosine similarities."""
+def _unit(features: np.ndarray) -> np.ndarray:
     flat = features.reshape(-1, features.shape[-1]).astype(np.float32)
-    flat /= np.maximum(np.linalg.norm(flat, axis=-1, keepdims=True), 1e-12)
-    q = flat @ query  # [N]
-    n = flat @ negatives.T  # [N, M]
+    return flat / np.maximum(np.linalg.norm(flat, axis=-1, keepdims=True), 1e-12)
+
+
+def relevancy(
+    features: np.ndarray, query: np.ndarray, negatives: np.ndarray, temperature: float, scale: float = 1.0
+) -> np.ndarray:
+    """features [..., C] (any norm), query [C] and negatives [M, C] unit -> relevancy [...] in (0, 1):
+    min over negatives of exp(t q / s) / (exp(t q / s) + exp(t n / s)) with q, n cosine similarities
+    and s the `scale` of the teacher's similarities (1: LERF's raw cosines; `similarity_scale`: in
+    units of the scene's own spread, so one threshold fits teachers of any similarity range)."""
+    flat = _unit(features)
+    return lerf_relevancy(flat @ query, flat @ negatives.T, temperature, scale).reshape(features.shape[:-1])
+
+
+def lerf_relevancy(query_sim: np.ndarray, negative_sims: np.ndarray, temperature: float, scale: float) -> np.ndarray:
+    """`relevancy` from the cosine similarities to the query [N] and to the negatives [N, M]."""
     # the softmax of two is a sigmoid of the difference: stable for any temperature
-    pair = 1.0 / (1.0 + np.exp(-temperature * (q[:, None] - n)))
-    return pair.min(-1).reshape(features.shape[:-1])
+    pair = 1.0 / (1.0 + np.exp(-temperature * (query_sim[:, None] - negative_sims) / scale))
+    return pair.min(-1)
+
+
+def similarity_scale(features: np.ndarray, negatives: np.ndarray) -> float:
+    """The spread of a scene's similarities, read from its own features [..., C] without labels:
+    the standard deviation over the features of their cosine with each canonical negative [M, C],
+    averaged over the negatives. A CLIP-family teacher's cosines sit within a few hundredths, an
+    exact text embedding's within tenths; a lead divided by this is a lead in the scene's terms."""
+    return spread_of(_unit(features) @ negatives.T)
+
+
+def spread_of(negative_sims: np.ndarray) -> float:
+    """`similarity_scale` from the cosine similarities to the negatives [N, M]."""
+    spread = float(negative_sims.std(axis=0).mean())
+    if not np.isfinite(spread) or spread <= 0:
+        raise ValueError("the features' similarities to the negatives do not vary: no scale to read from them")
+    return spread
+
+
+def relevancy_scale(setting, features: np.ndarray, negatives: np.ndarray) -> float:
+    """`relevancy.scale` as a number: `scene` reads it from the features (`similarity_scale`),
+    a number is taken as it is."""
+    if setting == "scene":
+        return similarity_scale(features, negatives)
+    if isinstance(setting, int | float) and setting > 0:
+        return float(setting)
+    raise ValueError(f"relevancy.scale must be 'scene' or a positive number, got {setting!r}")
 
 
 @dataclass(frozen=True)

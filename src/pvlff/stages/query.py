@@ -21,7 +21,7 @@ from data_modules.ply import write_ply
 from data_modules.point_fusion import fuse_labelled_frames
 from data_modules.scene import Scene
 from pvlff.inference.clustering import InstanceClusters
-from pvlff.inference.relevancy import LevelMatch, best_level, match_levels, relevancy
+from pvlff.inference.relevancy import LevelMatch, best_level, match_levels, relevancy, relevancy_scale
 from pvlff.model.module import PanopticFieldModule
 from pvlff.stages.evaluate import (
     check_views_in_bounds,
@@ -201,9 +201,10 @@ def query(cfg: DictConfig) -> dict:
     point_levels = by_level(clusters, clusters.assign(at_points["instance"]))  # [L, N]
 
     t, threshold = float(cfg.relevancy.temperature), float(cfg.relevancy.threshold)
+    scale = relevancy_scale(cfg.relevancy.scale, at_points["semantic"], negatives)  # the points' own, for views too
     answers = {}
     for word, q in zip(words, queries, strict=True):
-        rel = relevancy(at_points["semantic"], q, negatives, t)
+        rel = relevancy(at_points["semantic"], q, negatives, t, scale)
         relevant = rel >= threshold
         matches = match_levels(point_levels, relevant, cfg.match.min_share)
         match = chosen_match(cfg, matches)
@@ -214,7 +215,7 @@ def query(cfg: DictConfig) -> dict:
             rendered_view(module, scene, clusters, f, cfg.chunk, rendered)
             for f in picture_frames(cfg, scene, xyz[relevant])
         ]
-        rels = [relevancy(v["semantic"], q, negatives, t) for v in views]
+        rels = [relevancy(v["semantic"], q, negatives, t, scale) for v in views]
         phrase_picture(folder / "relevancy.png", word, views, rels, match, threshold)
         answers[word] = {
             "points_matching": int(relevant.sum()),
@@ -235,7 +236,13 @@ def query(cfg: DictConfig) -> dict:
     result = {
         "run_dir": str(run),
         "checkpoint": str(caches["checkpoint"]),
-        "relevancy": {"negatives": list(cfg.relevancy.negatives), "temperature": t, "threshold": threshold},
+        "relevancy": {
+            "negatives": list(cfg.relevancy.negatives),
+            "temperature": t,
+            "threshold": threshold,
+            "scale": cfg.relevancy.scale,
+            "scale_value": scale,
+        },
         "match": {"level": cfg.match.level, "min_share": cfg.match.min_share},
         "phrases": answers,
     }

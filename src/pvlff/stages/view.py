@@ -16,7 +16,7 @@ from omegaconf import DictConfig
 from data_modules.classes import ClassSet
 from data_modules.label_colors import class_colors, instance_colors
 from pvlff.inference.prompts import prompt_set
-from pvlff.inference.relevancy import relevancy
+from pvlff.inference.relevancy import relevancy, relevancy_scale
 from pvlff.stages.evaluate import open_run
 from pvlff.stages.query import by_level, embed, instance_clusters, scene_points, text_teacher
 
@@ -108,9 +108,11 @@ def point_map(cfg: DictConfig) -> tuple[PointMap, Callable[[str], np.ndarray], t
         segments=by_level(clusters, clusters.assign(at["instance"])),
     )
 
+    scale = relevancy_scale(cfg.relevancy.scale, points.semantic, negatives)
+
     def phrase_relevancy(phrase: str) -> np.ndarray:
         q = embed(teacher, [phrase])[0]
-        return relevancy(points.semantic, q, negatives, cfg.relevancy.temperature)
+        return relevancy(points.semantic, q, negatives, cfg.relevancy.temperature, scale)
 
     return points, phrase_relevancy, class_set.names
 

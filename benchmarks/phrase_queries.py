@@ -1,0 +1,127 @@
+"""Phrase queries at a scene's labelled points, scored against its GT classes over a grid of
+relevancy settings: how well class names, synonyms and paraphrases find their class's points
+(IoU of the matching points with the class's points), and how much of the room a phrase naming
+nothing in it matches (share of points). The issue's marks: names and synonyms IoU >= 0.8,
+paraphrases >= 0.5, absent phrases <= 2% of the points. Run it on dev runs to choose the
+relevancy defaults (conf/query.yaml), once on test runs to report them.
+
+Usage: .venv/bin/python benchmarks/phrase_queries.py RUN_DIR [RUN_DIR ...] [--name NAME]
+[--scales scene 1] [--temperatures ...] [--thresholds ...]. Prints a table, writes
+benchmarks/results/phrase_queries_<NAME>.json.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+from pathlib import Path
+
+import numpy as np
+import torch
+from hydra import compose, initialize_config_dir
+from results_file import write_result
+
+from pvlff.config import config_dir
+from pvlff.inference.relevancy import lerf_relevancy, spread_of
+from pvlff.stages.evaluate import load_field
+from pvlff.stages.query import embed, text_teacher
+
+# phrase -> the class it means; the synonyms are conf/prompts/panoptic21_synonyms.txt's
+PARAPHRASES = {
+    "a place to sleep": "bed",
+    "somewhere to sit with friends": "sofa",
+    "a seat for one person": "chair",
+    "a screen to watch shows on": "television",
+    "where you wash your hands": "sink",
+    "where you go to the bathroom": "toilet",
+    "something to carry things in": "bag",
+    "the surface you walk on": "floor",
+    "a piece of furniture to eat at": "table",
+    "storage with doors": "cabinet",
+}
+ABSENT = ["a piano", "a bicycle", "a bathtub", "a christmas tree", "an aquarium", "a guitar"]
+
+
+def synonyms() -> dict[str, str]:
+    """phrase -> class of the synonym file, the class's own name left out."""
+    out = {}
+    for line in (config_dir() / "prompts" / "panoptic21_synonyms.txt").read_text().splitlines():
+        if line.strip() and not line.startswith("#"):
+            name, words = line.split(":", 1)
+            out.update({w.strip(): name.strip() for w in words.split(",") if w.strip() != name.strip()})
+    return out
+
+
+def run_points(run: Path):
+    """The run's field at its scene's labelled points: F_S [N, C], GT classes [N], the class
+    set, and the teacher's text side."""
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        cfg = compose(config_name="eval", overrides=[f"run_dir={run}", "output_dir=unused"])
+    train_cfg, scene, module, _ = load_field(run, cfg.checkpoint)
+    pts = scene.points
+    with torch.no_grad():
+        out = module.query_points(torch.from_numpy(pts.xyz).float(), cfg.chunk)
+    return out["semantic"].numpy(), pts.semantic, scene.classes, text_teacher(train_cfg, run)
+
+
+def score_run(run: Path, grid: list[tuple], negatives: list[str]) -> dict:
+    feats, gt, classes, teacher = run_points(run)
+    names = classes.names
+    present = {names[c] for c in np.unique(gt) if c != classes.void_id}
+    phrases = {"name": {n: n for n in present}}
+    phrases["synonym"] = {p: c for p, c in synonyms().items() if c in present}
+    phrases["paraphrase"] = {p: c for p, c in PARAPHRASES.items() if c in present}
+    words = [w for kind in phrases.values() for w in kind] + ABSENT
+    unit = feats / np.linalg.norm(feats, axis=1, keepdims=True)
+    sims = unit @ embed(teacher, words + negatives).T  # [N, phrases + negatives], computed once
+    neg = sims[:, len(words) :]
+    rows = {}
+    for scale_setting, t, threshold in grid:
+        scale = spread_of(neg) if scale_setting == "scene" else scale_setting
+        scores = {kind: [] for kind in phrases}
+        absent = []
+        for i, word in enumerate(words):
+            match = lerf_relevancy(sims[:, i], neg, t, scale) >= threshold
+            if word in ABSENT:
+                absent.append(float(match.mean()))
+                continue
+            kind = next(k for k, group in phrases.items() if word in group)
+            truth = gt == names.index(phrases[kind][word])
+            scores[kind].append(float((match & truth).sum() / max((match | truth).sum(), 1)))
+        rows[f"{scale_setting}|{t}|{threshold}"] = {
+            **{f"{k}_iou": float(np.mean(v)) for k, v in scores.items()},
+            "absent_share": float(np.mean(absent)),
+            "absent_share_max": float(np.max(absent)),
+            "scale_value": scale,
+        }
+    return rows
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("runs", nargs="+", type=Path)
+    parser.add_argument("--name", default="dev")
+    parser.add_argument("--scales", nargs="+", default=["scene", "1"])
+    parser.add_argument("--temperatures", nargs="+", type=float, default=[1.0, 2.0, 4.0, 10.0])
+    parser.add_argument("--thresholds", nargs="+", type=float, default=[0.6, 0.7, 0.8, 0.9, 0.95])
+    args = parser.parse_args()
+    with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
+        negatives = list(compose(config_name="query", overrides=["phrases=[x]"]).relevancy.negatives)
+    scales = [s if s == "scene" else float(s) for s in args.scales]
+    grid = list(itertools.product(scales, args.temperatures, args.thresholds))
+    per_run = {str(r): score_run(r, grid, negatives) for r in args.runs}
+    keys = list(next(iter(per_run.values())).keys())
+    means = {k: {m: float(np.mean([per_run[r][k][m] for r in per_run])) for m in per_run[str(args.runs[0])][k]}
+             for k in keys}  # fmt: skip
+    print("| scale | temperature | threshold | names | synonyms | paraphrases | absent (mean, max) |")
+    print("|---" * 7 + "|")
+    for k, m in means.items():
+        s, t, th = k.split("|")
+        print(f"| {s} | {t} | {th} | {m['name_iou']:.2f} | {m['synonym_iou']:.2f} | {m['paraphrase_iou']:.2f} | "
+              f"{100 * m['absent_share']:.1f}%, {100 * m['absent_share_max']:.1f}% |")  # fmt: skip
+    write_result(f"phrase_queries_{args.name}", {"runs": list(per_run), "negatives": negatives, "means": means,
+                                                 "per_run": per_run})  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
