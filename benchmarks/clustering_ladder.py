@@ -35,6 +35,7 @@ TWENTY_K = [  # the clustering until issue 15
 ]
 PUBLISHED = ["instances.selection=eom", "instances.min_samples=100"]
 EPSILONS = (0.01, 0.015, 0.02, 0.03)
+QUANTILES = (0.1, 0.13, 0.2, 0.3)
 RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "leaf, min_samples 10, 20k pixels": TWENTY_K,
     "100k pixels": [*TWENTY_K, "instances.sample=100000"],
@@ -46,6 +47,15 @@ RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "eom, 100k pixels": [*TWENTY_K, "instances.sample=100000", "instances.selection=eom"],
     "100k pixels, level 1": [*TWENTY_K, "instances.sample=100000", "instances.level=1"],
     **{f"100k pixels, epsilon {e}": [*TWENTY_K, "instances.sample=100000", f"instances.epsilon={e}"] for e in EPSILONS},
+    **{
+        f"100k pixels, epsilon from the tree, quantile {q}": [
+            *TWENTY_K,
+            "instances.sample=100000",
+            "instances.epsilon=tree",
+            f"instances.epsilon_quantile={q}",
+        ]
+        for q in QUANTILES
+    },
 }
 MARGINS = (0.05, 0.1, 0.2, 0.3)
 PUBLISHED_VOTE = ["denoise=majority", "denoise_scope=all", "denoise_min_share=1", "denoise_stuff_margin=null"]
@@ -104,6 +114,7 @@ def main() -> None:
             row = {k: metrics[k] for k in COLUMNS}
             row.update(
                 clusters=len(clusters.centres),
+                epsilon=round(clusters.epsilon, 5),
                 things_predicted=metrics["thing_instances"]["predicted"],
                 things_gt=metrics["thing_instances"]["gt"],
                 seconds=round(time.perf_counter() - start, 1),

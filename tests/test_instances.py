@@ -183,3 +183,26 @@ def test_epsilon_keeps_one_cluster_for_what_splits_at_a_short_distance_and_parts
     assert len(pairs) == 3  # the halves one instance, the far objects one each
     with pytest.raises(ValueError, match="instances.epsilon must be >= 0"):
         fit_clusters(x, 100, 10, "leaf", -0.1, {})
+
+
+def test_the_tree_shows_its_own_epsilon_between_an_objects_pieces_and_the_objects():
+    from pvlff.inference.clustering import TreeEpsilon, split_distances, tree_epsilon
+
+    assert tree_epsilon(np.array([0.01, 0.02, 0.03, 0.04, 0.05]), 0.5) == pytest.approx(0.03)
+    assert tree_epsilon(np.array([0.01, 0.02, 0.03, 0.04, 0.05]), 0.0) == pytest.approx(0.01)
+    assert tree_epsilon(np.array([]), 0.3) == 0.0
+    # read from the tree, the epsilon keeps the halves of the first object one, as a fixed 0.05 does
+    rng = np.random.default_rng(0)
+    centres = np.array([[1, 0, 0, 0], [1, 0.08, 0, 0], [0, 0, 1, 0], [0, 1, 0, 0]], float)
+    x = np.concatenate([c + 0.02 * rng.normal(size=(1000, 4)) for c in centres])
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    tree = fit_clusters(x, 100, 10, "leaf", TreeEpsilon(0.5), {})
+    fixed = fit_clusters(x, 100, 10, "leaf", 0.05, {})
+    assert len(tree.centres) == len(fixed.centres) == 3 and 0 < tree.epsilon
+    every = fit_clusters(x, 100, 10, "leaf", 0.0, {})
+    import hdbscan
+
+    condensed = hdbscan.HDBSCAN(min_cluster_size=100, min_samples=10).fit(x).condensed_tree_.to_numpy()
+    distances = split_distances(condensed)
+    assert (np.diff(distances) >= 0).all() and len(distances) == len(every.centres) - 1  # a binary tree of 4 leaves
+    assert distances[0] < tree.epsilon < distances[-1]

@@ -28,6 +28,7 @@ class InstanceClusters:
     parent: np.ndarray  # [T] parent node of each tree node, -1 for the root (node 0)
     birth: np.ndarray  # [T] HDBSCAN lambda at which each node appears (0 for the root)
     size: np.ndarray  # [T] points of the clustered sample in each node
+    epsilon: float  # the selection epsilon used (instances.epsilon, or the one the tree showed)
     settings: dict  # what produced them (compared before reuse)
 
     @property
@@ -76,6 +77,7 @@ class InstanceClusters:
                 parent=self.parent,
                 birth=self.birth,
                 size=self.size,
+                epsilon=self.epsilon,
                 settings=np.array(repr(sorted(self.settings.items()))),
             )
 
@@ -87,7 +89,10 @@ class InstanceClusters:
         with np.load(path) as data:
             if str(data["settings"]) != repr(sorted(settings.items())):
                 return None
-            return cls(**{k: data[k] for k in ("centres", "leaf_node", "parent", "birth", "size")}, settings=settings)
+            arrays = {k: data[k] for k in ("centres", "leaf_node", "parent", "birth", "size")}
+            # files of older versions hold no epsilon: theirs was the configured one
+            epsilon = float(data["epsilon"]) if "epsilon" in data else float(settings["epsilon"])
+            return cls(**arrays, epsilon=epsilon, settings=settings)
 
 
 def common_ancestor(nodes: np.ndarray, parent: np.ndarray) -> int:
@@ -104,33 +109,67 @@ def common_ancestor(nodes: np.ndarray, parent: np.ndarray) -> int:
     return path[0]
 
 
+def split_distances(condensed: np.ndarray) -> np.ndarray:
+    """The (mutual reachability) distance at which each cluster of a condensed tree (HDBSCAN's
+    rows parent, child, lambda_val, child_size) splits into its children, one per split, sorted."""
+    clusters = condensed[condensed["child_size"] > 1]
+    parents, first = np.unique(clusters["parent"], return_index=True)
+    return np.sort(1.0 / clusters["lambda_val"][first])
+
+
+def tree_epsilon(distances: np.ndarray, quantile: float) -> float:
+    """A selection epsilon read from the tree's own split distances [S] (no labels, no feature
+    scale): their `quantile`, so the closest share of the splits (an object's pieces part far
+    closer than objects do) is undone; 0 (every split kept) for a tree without splits. (The
+    widest gap between split distances does not part pieces from objects: with a realistic
+    teacher the split distances run on without one, benchmarks/RESULTS.md.)"""
+    return float(np.quantile(distances, quantile)) if len(distances) else 0.0
+
+
+@dataclass(frozen=True)
+class TreeEpsilon:
+    """`instances.epsilon: tree`: the selection epsilon read from the cluster tree itself."""
+
+    quantile: float  # of the split distances: the closest share of the splits is undone
+
+
 def fit_clusters(
     features: np.ndarray,
     min_cluster_size: int,
     min_samples: int,
     selection: str,
-    epsilon: float,
+    epsilon: float | TreeEpsilon,
     settings: dict,
 ) -> InstanceClusters:
     """Cluster unit features [P, D] with HDBSCAN and keep its tree of clusters; `selection` is
     HDBSCAN's cluster selection: leaf (the finest clusters) or eom (excess of mass, the library's
     default and the published code's); `epsilon` is its cluster_selection_epsilon: a selected
     cluster that split from its sibling at a (mutual reachability) distance below it is replaced
-    by the ancestor that split at epsilon or more (0: none replaced)."""
+    by the ancestor that split at epsilon or more (0: none replaced); a `TreeEpsilon` reads it
+    from the tree's own split distances (`tree_epsilon`). The result's `epsilon` is the one used."""
     if len(features) < 2 * min_cluster_size:
         raise ValueError(f"{len(features)} features cannot form clusters of at least {min_cluster_size}")
     if selection not in ("leaf", "eom"):
         raise ValueError(f"instances.selection must be leaf or eom, got {selection!r}")
-    if epsilon < 0:
-        raise ValueError(f"instances.epsilon must be >= 0, got {epsilon}")
-    clusterer = hdbscan.HDBSCAN(
-        min_cluster_size=min_cluster_size,
-        min_samples=min_samples,
-        cluster_selection_method=selection,
-        cluster_selection_epsilon=float(epsilon),
-        prediction_data=True,  # for the exemplars
-        allow_single_cluster=True,
-    ).fit(features.astype(np.float64))
+    if not isinstance(epsilon, TreeEpsilon) and epsilon < 0:
+        raise ValueError(f"instances.epsilon must be >= 0 or tree, got {epsilon}")
+
+    def fit(eps: float) -> hdbscan.HDBSCAN:
+        return hdbscan.HDBSCAN(
+            min_cluster_size=min_cluster_size,
+            min_samples=min_samples,
+            cluster_selection_method=selection,
+            cluster_selection_epsilon=eps,
+            prediction_data=True,  # for the exemplars
+            allow_single_cluster=True,
+        ).fit(features.astype(np.float64))
+
+    if isinstance(epsilon, TreeEpsilon):  # the tree of every split, then selected with the epsilon it shows
+        clusterer = fit(0.0)
+        epsilon = tree_epsilon(split_distances(clusterer.condensed_tree_.to_numpy()), epsilon.quantile)
+        clusterer = fit(epsilon) if epsilon > 0 else clusterer
+    else:
+        clusterer = fit(float(epsilon))
     raw = clusterer.condensed_tree_.to_numpy()  # rows (parent, child, lambda_val, child_size)
     n = len(features)
     clusters = raw[raw["child_size"] > 1]
@@ -152,7 +191,7 @@ def fit_clusters(
     if not leaves:  # nothing stands out: one instance of everything
         centre = features.mean(0, keepdims=True)
         return InstanceClusters(
-            centre / np.linalg.norm(centre), np.array([0]), parent[:1], birth[:1], size[:1], settings
+            centre / np.linalg.norm(centre), np.array([0]), parent[:1], birth[:1], size[:1], epsilon, settings
         )
     # a selected cluster's points fall out of it or of the clusters below it (none below a leaf):
     # the cluster is their parents' common ancestor
@@ -160,4 +199,4 @@ def fit_clusters(
     leaf_node = np.array([common_ancestor(new_id(np.unique(point_parent[labels == k])), parent) for k in leaves])
     centres = np.stack([clusterer.exemplars_[k].mean(0) for k in leaves])
     centres /= np.linalg.norm(centres, axis=1, keepdims=True)
-    return InstanceClusters(centres.astype(np.float32), leaf_node, parent, birth, size, settings)
+    return InstanceClusters(centres.astype(np.float32), leaf_node, parent, birth, size, float(epsilon), settings)

@@ -21,7 +21,7 @@ from data_modules.label_colors import class_colors, instance_colors
 from data_modules.ply import write_ply
 from data_modules.scene import Scene
 from data_modules.teacher_cache import scene_fingerprint
-from pvlff.inference.clustering import InstanceClusters, fit_clusters
+from pvlff.inference.clustering import InstanceClusters, TreeEpsilon, fit_clusters
 from pvlff.inference.panoptic import Denoising, PanopticPrediction, fuse, predict_labels
 from pvlff.inference.prompts import Prompts, leave_out_unscored, prompt_set
 from pvlff.inference.reconstruction import reconstruction_scores
@@ -169,7 +169,8 @@ def cluster_settings(cfg: DictConfig, step: int) -> dict:
         "min_cluster_size": int(c.min_cluster_size),
         "min_samples": int(c.min_samples),
         "selection": str(c.selection),
-        "epsilon": float(c.epsilon),
+        "epsilon": c.epsilon if c.epsilon == "tree" else float(c.epsilon),
+        "epsilon_quantile": float(c.epsilon_quantile),
         "seed": int(cfg.seed),
     }
 
@@ -189,12 +190,14 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
         return saved
     rng = np.random.default_rng(cfg.seed)
     sample = features[rng.choice(len(features), min(len(features), c.sample), replace=False)]
-    clusters = fit_clusters(sample, c.min_cluster_size, c.min_samples, c.selection, c.epsilon, settings)
+    epsilon = TreeEpsilon(float(c.epsilon_quantile)) if c.epsilon == "tree" else float(c.epsilon)
+    clusters = fit_clusters(sample, c.min_cluster_size, c.min_samples, c.selection, epsilon, settings)
     clusters.save(path)
     log.info(
-        "%d instance clusters (%d levels) from %d features -> %s",
+        "%d instance clusters (%d levels, selection epsilon %.4f) from %d features -> %s",
         len(clusters.centres),
         clusters.levels,
+        clusters.epsilon,
         len(sample),
         path,
     )
@@ -271,6 +274,9 @@ def evaluate(cfg: DictConfig) -> dict:
         "scored_classes": scored_classes(prompts, scene.classes),
         "instances": OmegaConf.to_container(cfg.instances),
         "instance_clusters": len(clusters.centres) if clusters is not None else 0,
+        "instance_epsilon": clusters.epsilon
+        if clusters is not None
+        else None,  # the one used (instances.epsilon: tree reads it)
         "instance_segments": int(len(np.unique(pred.segments)))
         if pred.segments is not None
         else 0,  # at the level used

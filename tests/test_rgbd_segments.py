@@ -1,0 +1,53 @@
+"""The RGB-D mask teacher: it reads no ground truth, breaks borders at depth jumps and concave
+edges, joins the faces of a convex object, and nests parts inside objects."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+from test_teachers import _teacher
+
+from pvlff.teachers.rgbd_segments import UnionFind, borders, surface_normals
+
+
+def test_borders_are_continuous_where_the_depth_goes_on_and_broken_at_a_jump():
+    labels = np.repeat(np.array([[0, 0, 1, 1, 2, 2]]), 4, axis=0)
+    depth = np.repeat(np.array([[2.0, 2.0, 2.02, 2.02, 3.0, 3.0]]), 4, axis=0)
+    pairs, continuous = borders(labels, depth, 0.03)
+    assert pairs.tolist() == [[0, 1], [1, 2]] and continuous.tolist() == [True, False]
+
+
+def test_normals_of_a_plane_are_one_direction():
+    v, u = np.mgrid[0:6, 0:8].astype(float)
+    points = np.stack([u, v, 0.5 * u + 2.0], -1)  # the plane z = 0.5 x + 2
+    n = surface_normals(points, np.ones((6, 8), bool))
+    inner = n[1:-1, 1:-1].reshape(-1, 3)
+    np.testing.assert_allclose(np.abs(inner), np.broadcast_to(np.abs(inner[0]), inner.shape), atol=1e-9)
+    np.testing.assert_allclose(np.abs(inner[0]), np.array([0.5, 0, 1]) / np.hypot(0.5, 1), atol=1e-9)
+    assert (n[0] == 0).all()  # no neighbour on one side: no normal
+
+
+def test_union_find_joins_transitively():
+    forest = UnionFind(5)
+    forest.union(0, 1)
+    forest.union(3, 1)
+    labels = forest.labels()
+    assert labels[0] == labels[1] == labels[3] and len({labels[0], labels[2], labels[4]}) == 3
+
+
+def test_the_rgbd_teacher_needs_no_labels_and_nests_parts_in_objects(small_scene):
+    unlabelled = dataclasses.replace(small_scene, semantic=None, instance=None, points=None, classes=None)
+    teacher = _teacher("instance", "rgbd", ["teacher.instance.min_area=5"])
+    teacher.prepare(unlabelled)
+    frame = unlabelled.frame(2)
+    masks = teacher(frame)
+    np.testing.assert_array_equal(masks, teacher(frame))
+    assert masks.dtype == bool and masks.shape[1:] == frame.depth.shape and len(masks) > 3
+    area = masks.reshape(len(masks), -1).sum(1)
+    inside = (masks[:, None] & masks[None]).reshape(len(masks), len(masks), -1).sum(-1) == area[:, None]
+    np.fill_diagonal(inside, False)
+    assert inside.any()  # nested: some mask lies wholly inside a larger one
+    with pytest.raises(ValueError, match="has no depth: the RGB-D segmenter needs it"):
+        teacher.prepare(dataclasses.replace(unlabelled, depth=np.zeros_like(unlabelled.depth)))
