@@ -3,7 +3,8 @@ table (per room, and mean ± sd over rooms and seeds), naming the split and the 
 
 - `draw`: write conf/suite/test.yaml from conf/suite/test_rule.yaml (done once, before any test
   room is scored; tests/test_suite.py checks the file is the rule's draw).
-- `run --split dev|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [-- pvlff-train overrides]`: for every room,
+- `run --split dev|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [--reevaluate] [-- pvlff-train
+  overrides]`: for every room,
   generate it (skipped when up to date), then `pvlff-train experiment=builtin_cpu
   evaluate_after=true` into outputs/suite/<tag>/<room>/seed<k> (teacher caches computed on
   demand; a finished run is skipped, an interrupted one resumes: the suite can run in parts),
@@ -106,8 +107,9 @@ def commit() -> str:
     return (out.stdout.strip() or "unknown") + ("+changes" if dirty.stdout.strip() else "")
 
 
-def run_room(room: dict, seed: int, folder: Path, overrides: list[str]) -> dict:
-    """Generate a room and train + evaluate on it into `folder` (skipped when finished there)."""
+def run_room(room: dict, seed: int, folder: Path, overrides: list[str], reevaluate: bool) -> dict:
+    """Generate a room and train + evaluate on it into `folder` (skipped when finished there,
+    evaluated again with `reevaluate`)."""
     generate = scene_overrides(room)
     subprocess.run([BIN / "pvlff-generate", *generate, "progress=false"], check=True)
     scene = f"{room['name']}-s{room['seed']}"
@@ -123,6 +125,9 @@ def run_room(room: dict, seed: int, folder: Path, overrides: list[str]) -> dict:
     ]
     if not (folder / "eval" / "metrics.json").is_file():
         subprocess.run([BIN / "pvlff-train", *train], check=True, env=os.environ)
+    elif reevaluate:  # the trained run kept, its evaluation redone with today's pvlff-eval settings
+        again = [f"run_dir={folder}", f"output_dir={folder}/eval", f"hydra.run.dir={folder}/eval", "panels=false"]
+        subprocess.run([BIN / "pvlff-eval", *again], check=True, env=os.environ)
     return json.loads((folder / "eval" / "metrics.json").read_text())
 
 
@@ -152,7 +157,7 @@ def table(rows: list[dict], split: str, tag: str, revision: str) -> str:
     return "\n".join(lines)
 
 
-def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only: list[str] | None = None) -> dict:
+def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only: list[str], reevaluate: bool) -> dict:
     """Every room of `split` (or those named in `only`, e.g. room-s0) at every seed, then the table."""
     rooms = OmegaConf.to_container(OmegaConf.load(SUITE / f"{split}.yaml"))["rooms"]
     rooms = [r for r in rooms if not only or f"{r['name']}-s{r['seed']}" in only]
@@ -161,7 +166,7 @@ def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only
     for room in rooms:
         for seed in seeds:
             scene = f"{room['name']}-s{room['seed']}"
-            metrics = run_room(room, seed, out / scene / f"seed{seed}", overrides)
+            metrics = run_room(room, seed, out / scene / f"seed{seed}", overrides, reevaluate)
             rows.append({"scene": scene, "seed": seed, "metrics": metrics})
     revision = commit()
     text = table(rows, split, tag, revision)
@@ -197,10 +202,11 @@ if __name__ == "__main__":
     run.add_argument("--split", choices=["dev", "test"], required=True)
     run.add_argument("--seeds", nargs="+", type=int, default=[0])
     run.add_argument("--tag", default="default")
-    run.add_argument("--rooms", nargs="+", help="only these rooms of the split (e.g. room-s0)")
+    run.add_argument("--rooms", nargs="+", default=[], help="only these rooms of the split (e.g. room-s0)")
+    run.add_argument("--reevaluate", action="store_true", help="evaluate finished runs again (new pvlff-eval settings)")
     run.add_argument("overrides", nargs="*", help="pvlff-train overrides (after --)")
     args = parser.parse_args()
     if args.command == "draw":
         print(f"wrote {write_test_split()}")
     else:
-        run_split(args.split, args.seeds, args.tag, args.overrides, args.rooms)
+        run_split(args.split, args.seeds, args.tag, args.overrides, args.rooms, args.reevaluate)
