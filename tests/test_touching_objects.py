@@ -34,7 +34,10 @@ def test_the_instance_field_keeps_two_touching_chairs_apart(two_chairs, tmp_path
     # test is about. Whether F_I parts them at this budget depends on the draw (seeds 0, 1, 2 read
     # chair mCov 44.2, 77.7, 81.9 when written: seed 0 covers both chairs with one segment), so
     # the test holds the field to it over three seeds.
-    chairs = chair_scores_over_seeds(*two_chairs, tmp_path, [0, 1, 2], ["instances.selection=eom"])
+    # The clustering is held as the figures were read (the selection epsilon fixed at 0.015), so
+    # the test is about the field, whatever pvlff-eval's default epsilon rule.
+    clustering = ["instances.selection=eom", "instances.epsilon=0.015"]
+    chairs = chair_scores_over_seeds(*two_chairs, tmp_path, [0, 1, 2], clustering)
     # one segment over both chairs covers them at mCov 50 at best (|A| / |A u B| and |B| / |A u B|
     # average to 1/2), so above it the instances tell the touching chairs apart
     assert np.mean([c["mcov"] for c in chairs]) >= 55.0, chairs

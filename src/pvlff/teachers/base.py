@@ -104,6 +104,19 @@ def jitter_mask(mask: np.ndarray, pixels: int, rng: np.random.Generator) -> np.n
     return moved if moved.any() else mask
 
 
+def class_name_embeddings(scene: Scene, text, void_prompt: str, teacher: str) -> np.ndarray:
+    """[K, C] the text embeddings of a scene's class names (`void_prompt` for void), which a
+    stand-in vision-language teacher builds its features from; a clear error where the scene has
+    no ground-truth classes to build them with."""
+    if scene.classes is None or scene.semantic is None:
+        raise ValueError(
+            f"scene {scene.name!r} has no ground-truth classes: the {teacher} needs them; "
+            "use a real vision-language teacher (teacher/vl=openclip or lseg) on this scene"
+        )
+    classes = scene.classes
+    return text.encode([void_prompt if i == classes.void_id else n for i, n in enumerate(classes.names)])
+
+
 def require_ground_truth(scene: Scene, teacher: str, instead: str) -> int:
     """The void id of a scene whose GT instances a simulated teacher reads; a clear error naming
     the real teacher to use `instead` where the scene has none."""

@@ -28,7 +28,7 @@ from scipy.special import ndtri
 
 from data_modules.camera import backproject
 from data_modules.scene import Frame, Scene
-from pvlff.teachers.base import TextAlignedTeacher
+from pvlff.teachers.base import TextAlignedTeacher, class_name_embeddings
 from pvlff.teachers.surface_noise import cell_values, noise_spread, smooth_noise
 from pvlff.teachers.text import SentenceTextEncoder
 
@@ -71,15 +71,9 @@ class RealisticLSeg(TextAlignedTeacher):
         return self.text.dim
 
     def prepare(self, scene: Scene) -> None:
-        if scene.classes is None or scene.semantic is None:
-            raise ValueError(
-                f"scene {scene.name!r} has no ground-truth classes: the realistic LSeg stand-in needs them; "
-                "use a real vision-language teacher (teacher/vl=openclip or lseg) on this scene"
-            )
+        self._emb = class_name_embeddings(scene, self.text, self.void_prompt, "realistic LSeg stand-in")  # [K, C]
         classes = scene.classes
-        names = [self.void_prompt if i == classes.void_id else n for i, n in enumerate(classes.names)]
-        self._emb = self.text.encode(names)  # [K, C] unit rows
-        k = len(names)
+        k = len(self._emb)
         room = np.random.default_rng([self.seed, zlib.crc32(scene.name.encode())])
         # a direction no prompt shares: what keeps every cosine CLIP-low
         q, _ = np.linalg.qr(np.concatenate([self._emb.T, room.normal(size=(self.dim, 1))], axis=1))

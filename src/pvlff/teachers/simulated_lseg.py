@@ -14,7 +14,7 @@ import torch
 import torch.nn.functional as F
 
 from data_modules.scene import Frame, Scene
-from pvlff.teachers.base import TextAlignedTeacher
+from pvlff.teachers.base import TextAlignedTeacher, class_name_embeddings
 from pvlff.teachers.text import SentenceTextEncoder
 
 
@@ -46,13 +46,7 @@ class SimulatedLSeg(TextAlignedTeacher):
         return self.text.dim
 
     def prepare(self, scene: Scene) -> None:
-        if scene.classes is None or scene.semantic is None:
-            raise ValueError(
-                f"scene {scene.name!r} has no ground-truth classes: the simulated LSeg needs them; "
-                "use a real vision-language teacher (teacher/vl=openclip or lseg) on this scene"
-            )
-        names = [self.void_prompt if i == scene.classes.void_id else n for i, n in enumerate(scene.classes.names)]
-        self._class_emb = self.text.encode(names)
+        self._class_emb = class_name_embeddings(scene, self.text, self.void_prompt, "simulated LSeg")
         sim = self._class_emb @ self._class_emb.T
         np.fill_diagonal(sim, -np.inf)
         sim[:, scene.classes.void_id] = -np.inf  # a real model always names something
