@@ -103,7 +103,8 @@ def write_test_split() -> Path:
 
 def commit() -> str:
     out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True)
-    dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], capture_output=True, text=True)
+    code = ["src", "data_modules", "conf", "benchmarks/*.py"]  # not the result files the benchmarks write
+    dirty = subprocess.run(["git", "status", "--porcelain", "--", *code], capture_output=True, text=True)
     return (out.stdout.strip() or "unknown") + ("+changes" if dirty.stdout.strip() else "")
 
 
