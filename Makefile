@@ -15,7 +15,7 @@ REAL_TORCH ?= torch==2.14.1 torchvision==0.29.1
 LOCK ?= requirements/lock.txt
 REAL_LOCK ?= requirements/lock-real.txt
 
-.PHONY: install demo table3 test test-fast test-real-backends lock gpu-check
+.PHONY: install demo table3 suite test test-fast test-real-backends lock gpu-check
 
 $(STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
@@ -58,6 +58,14 @@ table3: $(STAMP)
 		"eval_overrides=['panels=false','points=false']" trainer.enable_progress_bar=false \
 		hydra/launcher=joblib hydra.launcher.n_jobs=$(TABLE3_JOBS) hydra.sweep.dir=$(TABLE3_DIR) $(TABLE3_OVERRIDES)
 	$(BIN)/pvlff-table multirun_dir=$(TABLE3_DIR)
+
+# The scene suite (benchmarks/suite.py): train and evaluate the default over a split of built-in
+# rooms and write its table; resumable. Tune on dev, report on test.
+SPLIT ?= dev
+SEEDS ?= 0
+SUITE_OVERRIDES ?=  # pvlff-train settings of the config to score, e.g. teacher/instance=simulated_sam
+suite: $(STAMP)
+	$(BIN)/python benchmarks/suite.py run --split $(SPLIT) --seeds $(SEEDS) $(SUITE_OVERRIDES)
 
 # Lint and the whole suite, slow end-to-end tests and the real teachers included (what CI runs).
 test: $(STAMP) $(REAL_STAMP)

@@ -32,6 +32,7 @@ from data_modules.procedural.layout import LayoutError, build_room
 from pvlff.config import config_dir
 
 BIN = Path(sys.executable).parent
+COMMITS = "suite_commits.json"  # in a run folder
 SUITE = config_dir() / "suite"
 COLUMNS = {  # key in eval/metrics.json -> column title
     "pq_scene": "PQ^scene",
@@ -124,12 +125,21 @@ def run_room(room: dict, seed: int, folder: Path, overrides: list[str], reevalua
         f"hydra.run.dir={folder}",
         *overrides,
     ]
+    stamps = folder / COMMITS  # the code each step of this run ran at
     if not (folder / "eval" / "metrics.json").is_file():
         subprocess.run([BIN / "pvlff-train", *train], check=True, env=os.environ)
+        stamps.write_text(json.dumps({"trained": commit(), "evaluated": commit()}))
     elif reevaluate:  # the trained run kept, its evaluation redone with today's pvlff-eval settings
         again = [f"run_dir={folder}", f"output_dir={folder}/eval", f"hydra.run.dir={folder}/eval", "panels=false"]
         subprocess.run([BIN / "pvlff-eval", *again], check=True, env=os.environ)
+        stamps.write_text(json.dumps({**read_commits(folder), "evaluated": commit()}))
     return json.loads((folder / "eval" / "metrics.json").read_text())
+
+
+def read_commits(folder: Path) -> dict:
+    """{"trained", "evaluated"}: the commits a suite run was trained and evaluated at."""
+    path = folder / COMMITS
+    return json.loads(path.read_text()) if path.is_file() else {"trained": "unrecorded", "evaluated": "unrecorded"}
 
 
 def mean_sd(values: list[float | None]) -> str:
@@ -139,9 +149,11 @@ def mean_sd(values: list[float | None]) -> str:
     return f"{np.mean(v):.1f} ± {np.std(v, ddof=1):.1f}" if len(v) > 1 else f"{v[0]:.1f}"
 
 
-def table(rows: list[dict], split: str, tag: str, revision: str) -> str:
+def table(rows: list[dict], split: str, tag: str) -> str:
+    trained, evaluated = ({r["commits"][k] for r in rows} for k in ("trained", "evaluated"))
     head = (
-        f"Scene suite, split **{split}**, config `{tag}`, commit {revision}; seeds {sorted({r['seed'] for r in rows})}."
+        f"Scene suite, split **{split}**, config `{tag}`, trained at {', '.join(sorted(trained))}, "
+        f"evaluated at {', '.join(sorted(evaluated))}; seeds {sorted({r['seed'] for r in rows})}."
     )
     titles = ["room", "seed", *COLUMNS.values(), "2D mIoU", "2D PQ per frame", "2D mCov"]
     lines = [head, "", "| " + " | ".join(titles) + " |", "|---" * len(titles) + "|"]
@@ -167,22 +179,23 @@ def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only
     for room in rooms:
         for seed in seeds:
             scene = f"{room['name']}-s{room['seed']}"
-            metrics = run_room(room, seed, out / scene / f"seed{seed}", overrides, reevaluate)
-            rows.append({"scene": scene, "seed": seed, "metrics": metrics})
-    revision = commit()
-    text = table(rows, split, tag, revision)
+            folder = out / scene / f"seed{seed}"
+            metrics = run_room(room, seed, folder, overrides, reevaluate)
+            rows.append({"scene": scene, "seed": seed, "metrics": metrics, "commits": read_commits(folder)})
+    text = table(rows, split, tag)
     print(text)
     (out / f"{split}.md").write_text(text + "\n")
     keys = [*COLUMNS, "baseline_2d"]
     figures = {
         "split": split,
         "tag": tag,
-        "commit": revision,
+        "tabulated_at": commit(),
         "overrides": overrides,
         "rows": [
             {
                 "scene": r["scene"],
                 "seed": r["seed"],
+                "commits": r["commits"],
                 **{k: r["metrics"].get(k) for k in keys if k != "baseline_2d"},
                 "baseline_2d": {
                     k: r["metrics"]["baseline_2d"].get(k) for k in ("miou", "pq_frame", "pq_scene", "mcov")

@@ -53,9 +53,10 @@ def test_the_table_gives_each_room_and_the_mean_and_sd_over_rooms(suite):
         scores = dict.fromkeys(suite.COLUMNS, pq)
         return {**scores, "baseline_2d": {"miou": 10.0, "pq_frame": None, "mcov": 5.0}}
 
-    rows = [{"scene": "a", "seed": 0, "metrics": metrics(60.0)}, {"scene": "b", "seed": 0, "metrics": metrics(70.0)}]
-    text = suite.table(rows, "dev", "default", "abc123")
-    assert "split **dev**" in text and "abc123" in text
+    commits = {"trained": "abc123", "evaluated": "def456"}
+    rows = [{"scene": s, "seed": 0, "metrics": metrics(pq), "commits": commits} for s, pq in (("a", 60.0), ("b", 70.0))]
+    text = suite.table(rows, "dev", "default")
+    assert "split **dev**" in text and "trained at abc123, evaluated at def456" in text
     assert "| a | 0 | 60.0 |" in text and "| b | 0 | 70.0 |" in text
     assert "| **mean ± sd** | | 65.0 ± 7.1 |" in text  # sample sd of 60 and 70
     assert text.rstrip().endswith("| 10.0 ± 0.0 | – | 5.0 ± 0.0 |")
