@@ -29,6 +29,7 @@ from data_modules.readers.builtin import read_scene
 from pvlff.config import config_dir
 from pvlff.inference.metrics import semantic_scores
 from pvlff.inference.prompts import prompt_set
+from pvlff.inference.teacher_baseline import nearest_cells
 
 DEV_ROOMS = [Path(f"outputs/scenes/room-s{s}") for s in (0, 1, 2)]
 NEIGHBOUR_DEG = 30.0  # views this close in viewing direction are neighbours
@@ -41,21 +42,13 @@ def teacher(role: str, option: str):
     return instantiate(cfg.teacher[role])
 
 
-def upsampled(feats: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    """[h, w, C] -> [H, W, C], each pixel its nearest teacher cell (as the training rays read it)."""
-    h, w = size
-    rows = np.minimum(((np.arange(h) + 0.5) * feats.shape[0] / h).astype(int), feats.shape[0] - 1)
-    cols = np.minimum(((np.arange(w) + 0.5) * feats.shape[1] / w).astype(int), feats.shape[1] - 1)
-    return feats[rows][:, cols]
-
-
 def vl_row(scene, model) -> dict:
     model.prepare(scene)
     classes = scene.classes
     prompts = prompt_set("classes", classes, None, [], None, 1024).encode(model)
     labels, right, lead = [], [], []
     for i in range(scene.num_frames):
-        arg, sims = prompts.classify(upsampled(model(scene.frame(i)), scene.image_size))
+        arg, sims = prompts.classify(nearest_cells(model(scene.frame(i)), scene.image_size))
         labels.append(prompts.class_ids[arg])
         gt = scene.semantic[i].astype(np.int64)
         scored = gt != classes.void_id

@@ -22,8 +22,9 @@ def test_borders_are_continuous_where_the_depth_goes_on_and_broken_at_a_jump():
 def test_normals_of_a_plane_are_one_direction():
     v, u = np.mgrid[0:6, 0:8].astype(float)
     points = np.stack([u, v, 0.5 * u + 2.0], -1)  # the plane z = 0.5 x + 2
-    n = surface_normals(points, np.ones((6, 8), bool))
+    n = surface_normals(points, np.ones((6, 8), bool), np.zeros(3))
     inner = n[1:-1, 1:-1].reshape(-1, 3)
+    assert ((points[1:-1, 1:-1].reshape(-1, 3) * inner).sum(-1) < 0).all()  # all facing the camera
     np.testing.assert_allclose(np.abs(inner), np.broadcast_to(np.abs(inner[0]), inner.shape), atol=1e-9)
     np.testing.assert_allclose(np.abs(inner[0]), np.array([0.5, 0, 1]) / np.hypot(0.5, 1), atol=1e-9)
     assert (n[0] == 0).all()  # no neighbour on one side: no normal

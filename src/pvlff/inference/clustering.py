@@ -12,11 +12,13 @@ points of the same field get the same ids.
 
 from __future__ import annotations
 
+import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
 import hdbscan
 import numpy as np
+from joblib import Memory
 
 from data_modules.atomic import atomic_file
 
@@ -154,7 +156,7 @@ def fit_clusters(
     if not isinstance(epsilon, TreeEpsilon) and epsilon < 0:
         raise ValueError(f"instances.epsilon must be >= 0 or tree, got {epsilon}")
 
-    def fit(eps: float) -> hdbscan.HDBSCAN:
+    def fit(eps: float, memory: Memory) -> hdbscan.HDBSCAN:
         return hdbscan.HDBSCAN(
             min_cluster_size=min_cluster_size,
             min_samples=min_samples,
@@ -162,14 +164,17 @@ def fit_clusters(
             cluster_selection_epsilon=eps,
             prediction_data=True,  # for the exemplars
             allow_single_cluster=True,
+            memory=memory,
         ).fit(features.astype(np.float64))
 
     if isinstance(epsilon, TreeEpsilon):  # the tree of every split, then selected with the epsilon it shows
-        clusterer = fit(0.0)
-        epsilon = tree_epsilon(split_distances(clusterer.condensed_tree_.to_numpy()), epsilon.quantile)
-        clusterer = fit(epsilon) if epsilon > 0 else clusterer
+        with tempfile.TemporaryDirectory() as cache:
+            memory = Memory(cache, verbose=0)  # the second fit reuses the first's spanning tree
+            clusterer = fit(0.0, memory)
+            epsilon = tree_epsilon(split_distances(clusterer.condensed_tree_.to_numpy()), epsilon.quantile)
+            clusterer = fit(epsilon, memory) if epsilon > 0 else clusterer
     else:
-        clusterer = fit(float(epsilon))
+        clusterer = fit(float(epsilon), Memory(None))
     raw = clusterer.condensed_tree_.to_numpy()  # rows (parent, child, lambda_val, child_size)
     n = len(features)
     clusters = raw[raw["child_size"] > 1]

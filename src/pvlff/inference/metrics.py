@@ -12,7 +12,8 @@ from collections.abc import Iterable
 import numpy as np
 
 
-def _check_shapes(**arrays: np.ndarray) -> list[np.ndarray]:
+def check_shapes(**arrays: np.ndarray) -> list[np.ndarray]:
+    """The arrays flattened to int64 [n], refused where their shapes differ (the names say which)."""
     shapes = {name: np.shape(a) for name, a in arrays.items()}
     if len(set(shapes.values())) != 1:
         raise ValueError(f"prediction and ground truth differ in shape: {shapes}")
@@ -60,7 +61,7 @@ def scene_panoptic_quality(
     Returns {"pq", "sq", "rq", "pq_things", "pq_stuff", "per_class": {class: {"pq", "sq", "rq",
     "tp", "fp", "fn"}}}, scores 0-100.
     """
-    ps, pi, gs, gi = _check_shapes(
+    ps, pi, gs, gi = check_shapes(
         pred_semantic=pred_semantic, pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance
     )
     keep = gs != void_class  # rule 1
@@ -146,7 +147,7 @@ def per_frame_panoptic_quality(
     """The mean over views [V, H, W] of each view's PQ on its own (its ids matched within that view
     only, so an id that changes between views costs nothing): the fair score of a 2D teacher,
     beside PQ^scene. Views without an evaluated class are left out; None when none is left."""
-    _check_shapes(
+    check_shapes(
         pred_semantic=pred_semantic, pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance
     )
     scores = [
@@ -159,7 +160,7 @@ def per_frame_panoptic_quality(
 
 def confusion_matrix(pred: np.ndarray, gt: np.ndarray, num_classes: int, void_class: int = 0) -> np.ndarray:
     """[num_classes, num_classes] pixel counts, rows GT and columns prediction, GT void removed."""
-    p, g = _check_shapes(pred=pred, gt=gt)
+    p, g = check_shapes(pred=pred, gt=gt)
     keep = g != void_class
     return np.bincount(g[keep] * num_classes + p[keep], minlength=num_classes**2).reshape(num_classes, num_classes)
 
@@ -191,7 +192,7 @@ def instance_coverage(
     never an instance) of the best IoU with any predicted instance (class-agnostic; ids < 0 are no
     instance); mWCov weights each GT instance by its area; `per_class` is mCov over each thing
     class's GT instances. Returns {"mcov", "mwcov", "instances", "per_class": {class: mcov}}."""
-    pi, gs, gi = _check_shapes(pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance)
+    pi, gs, gi = check_shapes(pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance)
     things = np.isin(gs, np.asarray(list(thing_classes), dtype=np.int64)) & (gi != 0)
     if not things.any():
         return {"mcov": 0.0, "mwcov": 0.0, "instances": 0, "per_class": {}}

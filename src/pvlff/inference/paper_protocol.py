@@ -21,12 +21,13 @@ from collections.abc import Iterable
 
 import numpy as np
 
+from pvlff.inference.metrics import check_shapes
+
 
 def _views(**arrays: np.ndarray) -> list[np.ndarray]:
-    shapes = {name: np.shape(a) for name, a in arrays.items()}
-    if len(set(shapes.values())) != 1:
-        raise ValueError(f"prediction and ground truth differ in shape: {shapes}")
-    return [np.asarray(a).astype(np.int64).reshape(len(a) if np.ndim(a) > 1 else 1, -1) for a in arrays.values()]
+    """The arrays of one shape as int64 [V, n] (points [N] are one view)."""
+    views = len(next(iter(arrays.values()))) if np.ndim(next(iter(arrays.values()))) > 1 else 1
+    return [a.reshape(views, -1) for a in check_shapes(**arrays)]
 
 
 def per_view_semantic_scores(pred: np.ndarray, gt: np.ndarray, num_classes: int, void_class: int = 0) -> dict:

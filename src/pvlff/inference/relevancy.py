@@ -26,8 +26,9 @@ def relevancy(
 ) -> np.ndarray:
     """features [..., C] (any norm), query [C] and negatives [M, C] unit -> relevancy [...] in (0, 1):
     min over negatives of exp(t q / s) / (exp(t q / s) + exp(t n / s)) with q, n cosine similarities
-    and s the `scale` of the teacher's similarities (1: LERF's raw cosines; `similarity_scale`: in
-    units of the scene's own spread, so one threshold fits teachers of any similarity range)."""
+    and s the `scale` of the teacher's similarities (1: LERF's raw cosines; `relevancy_scale` of
+    `scene`: in units of the scene's own spread, so one threshold fits teachers of any similarity
+    range)."""
     flat = _unit(features)
     return lerf_relevancy(flat @ query, flat @ negatives.T, temperature, scale).reshape(features.shape[:-1])
 
@@ -39,16 +40,12 @@ def lerf_relevancy(query_sim: np.ndarray, negative_sims: np.ndarray, temperature
     return pair.min(-1)
 
 
-def similarity_scale(features: np.ndarray, negatives: np.ndarray) -> float:
-    """The spread of a scene's similarities, read from its own features [..., C] without labels:
-    the standard deviation over the features of their cosine with each canonical negative [M, C],
-    averaged over the negatives. A CLIP-family teacher's cosines sit within a few hundredths, an
-    exact text embedding's within tenths; a lead divided by this is a lead in the scene's terms."""
-    return spread_of(_unit(features) @ negatives.T)
-
-
 def spread_of(negative_sims: np.ndarray) -> float:
-    """`similarity_scale` from the cosine similarities to the negatives [N, M]."""
+    """The spread of a scene's similarities, read from its own features without labels: the
+    standard deviation over the features of their cosine similarities to each canonical negative
+    [N, M], averaged over the negatives. A CLIP-family teacher's cosines sit within a few
+    hundredths, an exact text embedding's within tenths; a lead divided by this is a lead in the
+    scene's terms."""
     spread = float(negative_sims.std(axis=0).mean())
     if not np.isfinite(spread) or spread <= 0:
         raise ValueError("the features' similarities to the negatives do not vary: no scale to read from them")
@@ -56,10 +53,10 @@ def spread_of(negative_sims: np.ndarray) -> float:
 
 
 def relevancy_scale(setting, features: np.ndarray, negatives: np.ndarray) -> float:
-    """`relevancy.scale` as a number: `scene` reads it from the features (`similarity_scale`),
-    a number is taken as it is."""
+    """`relevancy.scale` as a number: `scene` reads it from the features [..., C] and the negatives
+    [M, C] (`spread_of`), a number is taken as it is."""
     if setting == "scene":
-        return similarity_scale(features, negatives)
+        return spread_of(_unit(features) @ negatives.T)
     if isinstance(setting, int | float) and setting > 0:
         return float(setting)
     raise ValueError(f"relevancy.scale must be 'scene' or a positive number, got {setting!r}")

@@ -26,17 +26,19 @@ def teacher_segments(masks: MaskCache, frames: np.ndarray, image_size: tuple[int
     return segments
 
 
+def nearest_cells(feats: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
+    """Teacher features [h, w, C] at every pixel [H, W, C], each pixel reading its nearest cell
+    (as the training rays read them)."""
+    h, w = image_size
+    rows = np.minimum(((np.arange(h) + 0.5) * feats.shape[0] / h).astype(int), feats.shape[0] - 1)
+    cols = np.minimum(((np.arange(w) + 0.5) * feats.shape[1] / w).astype(int), feats.shape[1] - 1)
+    return np.asarray(feats[rows][:, cols], np.float32)
+
+
 def teacher_similarity(features: FeatureCache, frames: np.ndarray, image_size: tuple[int, int], prompts: Prompts):
     """Prompt similarities [V, H, W, P] of the teacher's features, each pixel reading its nearest
     teacher cell."""
-    h, w = image_size
-    similarity = []
-    for f in frames:
-        feats = features.frame(int(f))
-        rows = np.minimum(((np.arange(h) + 0.5) * feats.shape[0] / h).astype(int), feats.shape[0] - 1)
-        cols = np.minimum(((np.arange(w) + 0.5) * feats.shape[1] / w).astype(int), feats.shape[1] - 1)
-        similarity.append(prompts.classify(np.asarray(feats[rows][:, cols], np.float32))[1])
-    return np.stack(similarity)
+    return np.stack([prompts.classify(nearest_cells(features.frame(int(f)), image_size))[1] for f in frames])
 
 
 def teacher_prediction(

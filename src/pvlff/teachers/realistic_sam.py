@@ -90,21 +90,23 @@ class RealisticSam(InstanceTeacher):
         camera = pose[:3, 3]
         points = backproject(frame.depth, scene.intrinsics, scene.ray_transform, pose)  # [H, W, 3]
         sem, inst = frame.semantic.astype(np.int64), frame.instance.astype(np.int64)
-        key = sem * 65536 + inst  # one id per (class, instance), void clutter included
+        key = sem * 65536 + inst  # one id per (class, instance)
         labelled = sem != self.void_id
         objects = {int(k): key == k for k in np.unique(key[labelled])}  # [H, W] each
         colour = {k: frame.rgb[m].mean(0) / 255.0 for k, m in objects.items()}  # RGB in [0, 1]
         regions = felzenszwalb(frame.rgb, scale=self.part_scale, sigma=0.5, min_size=self.part_min_area)
         rng = np.random.default_rng([self.seed, frame.index])
 
-        merged: dict[int, np.ndarray] = {}  # object -> the union that replaces its own mask
+        merged: set[int] = set()  # objects whose own masks a union replaces
+        unions: list[np.ndarray] = []
         things = [k for k in objects if scene.classes.thing[k // 65536]]
         for i, a in enumerate(things):
             grown = ndimage.binary_dilation(objects[a], iterations=2)
             for b in things[i + 1 :]:
                 if a not in merged and b not in merged and (grown & objects[b]).any():
                     if self._draw((a, b), MERGE, camera) < self.merge_probability:
-                        merged[a] = merged[b] = objects[a] | objects[b]
+                        merged |= {a, b}
+                        unions.append(objects[a] | objects[b])
 
         masks: list[np.ndarray] = []
         for k, obj in objects.items():
@@ -121,7 +123,7 @@ class RealisticSam(InstanceTeacher):
                 masks.append(self._imperfect(k, obj, objects, colour, points, camera))
             if parts:
                 masks.extend(p for r in np.unique(regions[obj]) if (p := obj & (regions == r)).sum() < 0.9 * area)
-        masks.extend({id(m): m for m in merged.values()}.values())
+        masks.extend(unions)
 
         # masks on stuff, textures, shadows and clutter, and fragments straddling borders
         fine = felzenszwalb(frame.rgb, scale=self.region_scale, sigma=0.5, min_size=self.part_min_area)

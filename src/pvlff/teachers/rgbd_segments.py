@@ -21,9 +21,10 @@ from pvlff.teachers.base import InstanceTeacher, filter_masks
 from pvlff.teachers.multiscale_segments import depth_regions as depth_edge_regions
 
 
-def surface_normals(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
-    """[H, W, 3] unit normals of a back-projected depth map [H, W, 3] from central differences
-    (zero where a neighbour is invalid; which side they face is left to the caller)."""
+def surface_normals(points: np.ndarray, valid: np.ndarray, camera: np.ndarray) -> np.ndarray:
+    """[H, W, 3] unit normals of a back-projected depth map [H, W, 3] from central differences,
+    each facing the `camera` centre [3] (as convexity reads them); zero where a neighbour is
+    invalid."""
     dx = np.zeros_like(points)
     dy = np.zeros_like(points)
     dx[:, 1:-1] = points[:, 2:] - points[:, :-2]
@@ -35,7 +36,10 @@ def surface_normals(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
     ok[[0, -1]] = False
     ok[:, [0, -1]] = False
     norm = np.linalg.norm(n, axis=-1, keepdims=True)
-    return np.where(ok[..., None] & (norm > 0), n / np.maximum(norm, 1e-12), 0.0)
+    n = np.where(ok[..., None] & (norm > 0), n / np.maximum(norm, 1e-12), 0.0)
+    away = ((points - camera) * n).sum(-1) > 0
+    n[away] *= -1
+    return n
 
 
 def region_stats(labels: np.ndarray, values: np.ndarray) -> np.ndarray:
@@ -124,9 +128,7 @@ class RgbdSegmenter(InstanceTeacher):
         scene = self._scene
         valid = frame.depth > 0
         points = backproject(frame.depth, scene.intrinsics, scene.ray_transform, scene.poses[frame.index])
-        normals = surface_normals(points, valid)
-        away = ((points - scene.poses[frame.index][:3, 3]) * normals).sum(-1) > 0
-        normals[away] *= -1  # every normal towards the camera, as convexity reads them
+        normals = surface_normals(points, valid, scene.poses[frame.index][:3, 3])
         masks = [] if self.depth_regions is None else depth_region_masks(frame.depth, self.depth_regions)
         for scale in self.scales:  # coarse first, so that near-duplicates keep the larger-scale version
             regions = felzenszwalb(frame.rgb, scale=scale, sigma=self.sigma, min_size=self.min_size)
