@@ -30,6 +30,29 @@ def test_normals_of_a_plane_are_one_direction():
     assert (n[0] == 0).all()  # no neighbour on one side: no normal
 
 
+def _bent_surface(turn: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Superpixels 0 | 1 | 2 side by side, 0 and 1 on one plane facing the camera at the origin
+    (z = 5), 2 turning 45 degrees towards the camera (turn -1: a concave edge, as a wall meets the
+    floor) or away from it (turn 1: a convex edge, as a box's faces meet): labels [8, 12], points
+    [8, 12, 3], depth [8, 12]."""
+    v, u = np.mgrid[0:8, 0:12].astype(float)
+    z = 5.0 + turn * 0.02 * np.clip(u - 7, 0, None)
+    points = np.stack([0.02 * u, 0.02 * v, z], -1)
+    labels = (u // 4).astype(np.int64)
+    return labels, points, z
+
+
+@pytest.mark.parametrize(("turn", "joined"), [(-1.0, False), (1.0, True)])
+def test_flat_borders_join_parts_and_convex_ones_objects_never_concave_ones(turn, joined):
+    teacher = _teacher("instance", "rgbd")
+    labels, points, depth = _bent_surface(turn)
+    normals = surface_normals(points, np.ones(depth.shape, bool), np.zeros(3))
+    masks = teacher._merged(labels, points, normals, depth)
+    region = [labels == r for r in range(3)]
+    assert any(np.array_equal(m, region[0] | region[1]) for m in masks)  # one plane: one part
+    assert any(m[region[2]].all() and m[region[0]].all() for m in masks) == joined
+
+
 def test_union_find_joins_transitively():
     forest = UnionFind(5)
     forest.union(0, 1)

@@ -151,8 +151,9 @@ class RgbdSegmenter(InstanceTeacher):
         convex = ((normal[i] - normal[j]) * towards).sum(1) > -self.convex_tolerance
         masks = [regions == r for r in np.unique(regions)]
         forest = UnionFind(regions.max() + 1)
-        for limit, needs_convex in ((self.part_angle, False), (self.object_angle, True)):
-            joined = continuous & (angle < limit) & (convex | ~needs_convex | (angle < self.part_angle))
+        flat = angle < self.part_angle
+        for limit, allowed in ((self.part_angle, flat), (self.object_angle, convex | flat)):
+            joined = continuous & (angle < limit) & allowed  # [E] bool: a mask over the pairs
             for a, b in pairs[joined]:
                 forest.union(int(a), int(b))
             merged = forest.labels()[regions]
