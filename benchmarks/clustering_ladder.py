@@ -58,7 +58,14 @@ RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     },
 }
 MARGINS = (0.05, 0.1, 0.2, 0.3)
-PUBLISHED_VOTE = ["denoise=majority", "denoise_scope=all", "denoise_min_share=1", "denoise_stuff_margin=null"]
+MARGIN_QUANTILES = (0.25, 0.5, 0.75, 0.9)
+PUBLISHED_VOTE = [
+    "denoise=majority",
+    "denoise_scope=all",
+    "denoise_min_share=1",
+    "denoise_stuff_margin=null",
+    "denoise_stuff_margin_unit=cosine",
+]
 VOTE = ["panoptic_classes=denoised", *PUBLISHED_VOTE]
 FUSIONS = {  # the classes fused with the instances for PQ, and how they are denoised
     "raw": ["panoptic_classes=raw", *PUBLISHED_VOTE],
@@ -70,6 +77,15 @@ FUSIONS = {  # the classes fused with the instances for PQ, and how they are den
     **{
         f"denoised share 0.1 + stuff margin {m}": [*VOTE, "denoise_min_share=0.1", f"denoise_stuff_margin={m}"]
         for m in MARGINS
+    },
+    **{
+        f"denoised share 0.1 + stuff margin quantile {q}": [
+            *VOTE,
+            "denoise_min_share=0.1",
+            "denoise_stuff_margin_unit=quantile",
+            f"denoise_stuff_margin={q}",
+        ]
+        for q in MARGIN_QUANTILES
     },
 }
 COLUMNS = ("mcov", "mwcov", "pq_scene", "pq_things", "pq_stuff", "miou", "miou_denoised")

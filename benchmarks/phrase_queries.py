@@ -6,7 +6,8 @@ paraphrases >= 0.5, absent phrases <= 2% of the points. Run it on dev runs to ch
 relevancy defaults (conf/query.yaml), once on test runs to report them.
 
 Usage: .venv/bin/python benchmarks/phrase_queries.py RUN_DIR [RUN_DIR ...] [--name NAME]
-[--scales scene 1] [--temperatures ...] [--thresholds ...]. Prints a table, writes
+[--scales scene 1] [--temperatures ...] [--thresholds ...] (the lerf rule) [--own-margins ...]
+[--gate-margins ...] (the vocabulary rule; its fallback is lerf as conf/query.yaml sets it). Prints a table, writes
 benchmarks/results/phrase_queries_<NAME>.json.
 """
 
@@ -22,7 +23,8 @@ from hydra import compose, initialize_config_dir
 from results_file import write_result
 
 from pvlff.config import config_dir
-from pvlff.inference.relevancy import lerf_relevancy, spread_of
+from pvlff.inference.prompts import prompt_set
+from pvlff.inference.relevancy import PhraseRule, spread_of, text_spread
 from pvlff.stages.evaluate import load_field
 from pvlff.stages.query import embed, text_teacher
 
@@ -64,7 +66,25 @@ def run_points(run: Path):
     return out["semantic"].numpy(), pts.semantic, scene.classes, text_teacher(train_cfg, run)
 
 
-def score_run(run: Path, grid: list[tuple], negatives: list[str]) -> dict:
+def rules_of(args, defaults, negatives: np.ndarray, vocabulary, neg_sims: np.ndarray) -> dict[str, PhraseRule]:
+    """The grid of rules to score: lerf over scales x temperatures x thresholds, vocabulary (its
+    Prompts) over own margins x gate margins (its fallback: lerf as conf/query.yaml sets it,
+    `defaults`)."""
+    rules = {}
+    for scale_setting, t, threshold in itertools.product(args.scales, args.temperatures, args.thresholds):
+        scale = spread_of(neg_sims) if scale_setting == "scene" else float(scale_setting)
+        rules[f"lerf|{scale_setting}|{t}|{threshold}"] = PhraseRule(negatives, t, scale, threshold, None)
+    spread = text_spread(vocabulary.embeddings)
+    scale = spread_of(neg_sims) if defaults.scale == "scene" else float(defaults.scale)
+    for margin, gate in itertools.product(args.own_margins, args.gate_margins):
+        rules[f"vocabulary|{margin}|{gate}"] = PhraseRule(
+            negatives, defaults.temperature, scale, defaults.threshold, vocabulary.embeddings,
+            vocabulary.class_ids, margin, gate, spread,
+        )  # fmt: skip
+    return rules
+
+
+def score_run(run: Path, args, defaults) -> dict:
     feats, gt, classes, teacher = run_points(run)
     names = classes.names
     present = {names[c] for c in np.unique(gt) if c != classes.void_id}
@@ -72,27 +92,27 @@ def score_run(run: Path, grid: list[tuple], negatives: list[str]) -> dict:
     phrases["synonym"] = {p: c for p, c in synonyms().items() if c in present}
     phrases["paraphrase"] = {p: c for p, c in PARAPHRASES.items() if c in present}
     words = [w for kind in phrases.values() for w in kind] + ABSENT
+    queries, negatives = embed(teacher, words), embed(teacher, list(defaults.negatives))
+    vocabulary = prompt_set("classes", classes, None, [], None, len(classes)).encode(teacher)
     unit = feats / np.linalg.norm(feats, axis=1, keepdims=True)
-    sims = unit @ embed(teacher, words + negatives).T  # [N, phrases + negatives], computed once
-    neg = sims[:, len(words) :]
     rows = {}
-    for scale_setting, t, threshold in grid:
-        scale = spread_of(neg) if scale_setting == "scene" else scale_setting
+    for key, rule in rules_of(args, defaults, negatives, vocabulary, unit @ negatives.T).items():
         scores = {kind: [] for kind in phrases}
         absent = []
-        for i, word in enumerate(words):
-            match = lerf_relevancy(sims[:, i], neg, t, scale) >= threshold
+        for word, q in zip(words, queries, strict=True):
+            rel, threshold = rule(unit, q)
+            match = rel >= threshold
             if word in ABSENT:
                 absent.append(float(match.mean()))
                 continue
             kind = next(k for k, group in phrases.items() if word in group)
             truth = gt == names.index(phrases[kind][word])
             scores[kind].append(float((match & truth).sum() / max((match | truth).sum(), 1)))
-        rows[f"{scale_setting}|{t}|{threshold}"] = {
+        rows[key] = {
             **{f"{k}_iou": float(np.mean(v)) for k, v in scores.items()},
             "absent_share": float(np.mean(absent)),
             "absent_share_max": float(np.max(absent)),
-            "scale_value": scale,
+            "scale_value": rule.scale,
         }
     return rows
 
@@ -104,23 +124,24 @@ def main() -> None:
     parser.add_argument("--scales", nargs="+", default=["scene", "1"])
     parser.add_argument("--temperatures", nargs="+", type=float, default=[1.0, 2.0, 4.0, 10.0])
     parser.add_argument("--thresholds", nargs="+", type=float, default=[0.6, 0.7, 0.8, 0.9, 0.95])
+    parser.add_argument("--own-margins", nargs="+", type=float, default=[0.0, 0.25, 0.5])
+    parser.add_argument("--gate-margins", nargs="+", type=float, default=[-0.5, 0.0, 0.5, 1.0])
     args = parser.parse_args()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        negatives = list(compose(config_name="query", overrides=["phrases=[x]"]).relevancy.negatives)
-    scales = [s if s == "scene" else float(s) for s in args.scales]
-    grid = list(itertools.product(scales, args.temperatures, args.thresholds))
-    per_run = {str(r): score_run(r, grid, negatives) for r in args.runs}
+        defaults = compose(config_name="query", overrides=["phrases=[x]"]).relevancy
+    per_run = {str(r): score_run(r, args, defaults) for r in args.runs}
     keys = list(next(iter(per_run.values())).keys())
     means = {k: {m: float(np.mean([per_run[r][k][m] for r in per_run])) for m in per_run[str(args.runs[0])][k]}
              for k in keys}  # fmt: skip
-    print("| scale | temperature | threshold | names | synonyms | paraphrases | absent (mean, max) |")
-    print("|---" * 7 + "|")
+    print("| rule | settings | names | synonyms | paraphrases | absent (mean, max) |")
+    print("|---" * 6 + "|")
     for k, m in means.items():
-        s, t, th = k.split("|")
-        print(f"| {s} | {t} | {th} | {m['name_iou']:.2f} | {m['synonym_iou']:.2f} | {m['paraphrase_iou']:.2f} | "
-              f"{100 * m['absent_share']:.1f}%, {100 * m['absent_share_max']:.1f}% |")  # fmt: skip
-    write_result(f"phrase_queries_{args.name}", {"runs": list(per_run), "negatives": negatives, "means": means,
-                                                 "per_run": per_run})  # fmt: skip
+        rule, settings = k.split("|", 1)
+        absent = f"{100 * m['absent_share']:.1f}%, {100 * m['absent_share_max']:.1f}%"
+        scores = f"{m['name_iou']:.2f} | {m['synonym_iou']:.2f} | {m['paraphrase_iou']:.2f}"
+        print(f"| {rule} | {settings.replace('|', ', ')} | {scores} | {absent} |")
+    figures = {"runs": list(per_run), "negatives": list(defaults.negatives), "means": means, "per_run": per_run}
+    write_result(f"phrase_queries_{args.name}", figures)
 
 
 if __name__ == "__main__":

@@ -30,6 +30,7 @@ from data_modules.classes import ClassSet
 from data_modules.procedural.generator import scene_rngs
 from data_modules.procedural.layout import LayoutError, build_room
 from pvlff.config import config_dir
+from pvlff.inference.paper_protocol import semantic_totals
 
 BIN = Path(sys.executable).parent
 COMMITS = "suite_commits.json"  # in a run folder
@@ -167,7 +168,24 @@ def table(rows: list[dict], split: str, tag: str) -> str:
         lines.append(f"| {r['scene']} | {r['seed']} | " + " | ".join(mean_sd([c]) for c in cells(r)) + " |")
     columns = list(zip(*[cells(r) for r in rows], strict=True))
     lines.append("| **mean ± sd** | | " + " | ".join(mean_sd(list(c)) for c in columns) + " |")
+    totalled = scene_totals(rows)
+    if totalled:  # the pvlff protocol's way across scenes: per-class statistics summed, then the mean
+        own = [totalled.get(k) for k in COLUMNS] + [None] * 3
+        lines.append("| **totalled (pvlff protocol)** | | " + " | ".join(mean_sd([c]) for c in own) + " |")
     return "\n".join(lines)
+
+
+def scene_totals(rows: list[dict]) -> dict:
+    """mIoU and mIoU* of the rows' scenes totalled as the pvlff protocol totals them (per-class sums
+    and view counts added up over the scenes), where every row was evaluated under it; else {}."""
+    if not rows or any("semantic_totals" not in r["metrics"] for r in rows):
+        return {}
+    out = {}
+    for key in rows[0]["metrics"]["semantic_totals"]:
+        parts = [r["metrics"]["semantic_totals"][key] for r in rows]
+        sums = {k: np.sum([p[k] for p in parts], axis=0) for k in ("iou", "acc")}
+        out[key] = semantic_totals(sums, np.sum([p["counts"] for p in parts], axis=0))["miou"]
+    return out
 
 
 def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only: list[str], reevaluate: bool) -> dict:
@@ -191,6 +209,7 @@ def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only
         "tag": tag,
         "tabulated_at": commit(),
         "overrides": overrides,
+        "totalled_pvlff_protocol": scene_totals(rows),
         "rows": [
             {
                 "scene": r["scene"],

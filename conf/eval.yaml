@@ -26,6 +26,7 @@ prompts:
 denoise: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)
 denoise_scope: all  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
 denoise_min_share: 0.1  # a raw class holding at least this share of an instance keeps its pixels there (a cluster straddling two objects keeps both), smaller shares take the instance's class; 1: every pixel takes it (published)
+denoise_stuff_margin_unit: cosine  # what denoise_stuff_margin is: cosine (a cosine lead) or quantile (that quantile of the leads of the raw stuff pixels of the view, or points, labelled together: relative to the teacher's similarity scale)
 denoise_stuff_margin: 0.1  # a pixel of a raw stuff class whose most similar class leads the runner-up class by at least this cosine margin (synonyms of one class are one) keeps its class (a cluster reaching across a wall cannot take the wall pixels the field is sure of); null: none kept for it (published). 0.1 with share 0.1: mIoU* >= mIoU on three seeds (benchmarks/RESULTS.md)
 panoptic_classes: denoised  # the classes fused with the instances for PQ: raw (one instance of several raw classes splits into several segments) or denoised
 min_class_fraction: 0.005  # the Panoptic Lifting filter, for pq_scene_filtered

@@ -85,6 +85,14 @@ def test_the_paper_protocol_rescores_semantics_and_coverage_and_keeps_the_benchm
     for key in ("pq_scene", "pq_scene_filtered", "pq_frame", "pq_things", "pq_stuff"):
         assert paper[key] == benchmark[key], key
     assert paper["miou"] != benchmark["miou"] and paper["baseline_2d"]["miou"] != benchmark["baseline_2d"]["miou"]
+    # the per-class statistics it totals scenes by give back its own means
+    from pvlff.inference.paper_protocol import semantic_totals
+
+    for key in ("miou", "miou_denoised"):
+        t = paper["semantic_totals"][key]
+        sums = {k: np.asarray(t[k]) for k in ("iou", "acc")}
+        assert semantic_totals(sums, np.asarray(t["counts"]))["miou"] == pytest.approx(paper[key])
+    assert "semantic_totals" not in benchmark
     # (coverage's rules differ where an id spans classes or a mask's best IoU is not its largest
     # intersection: tests/test_metrics.py works those cases by hand)
 

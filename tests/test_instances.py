@@ -139,8 +139,21 @@ def test_a_stuff_pixel_the_field_is_sure_of_keeps_its_class():
     ):
         pred = predict_labels(prompts, similarity, segments, Denoising("majority", "all", 1.0, margin), 0, things)
         np.testing.assert_array_equal(pred.denoised, expected, err_msg=str(margin))
+    # relative to the leads themselves: the same decisions when every similarity is squeezed to a
+    # CLIP-like range (x 0.05), where the cosine margin 0.1 keeps nothing
+    squeezed = 0.05 * similarity
+    for quantile, expected in ((0.6, [3, 3, 3, 3, 2, 3, 3]), (0.0, [3, 3, 3, 3, 2, 2, 3])):
+        for sims in (similarity, squeezed):
+            rule = Denoising("majority", "all", 1.0, quantile, "quantile")
+            np.testing.assert_array_equal(predict_labels(prompts, sims, segments, rule, 0, things).denoised, expected)
+    cosine = predict_labels(prompts, squeezed, segments, Denoising("majority", "all", 1.0, 0.1), 0, things)
+    assert (cosine.denoised == 3).all()
     with pytest.raises(ValueError, match="stuff_margin"):
         Denoising("majority", "all", 1.0, 3.0)
+    with pytest.raises(ValueError, match="denoise_stuff_margin must be null or a quantile in \\[0, 1\\]"):
+        Denoising("majority", "all", 1.0, 1.5, "quantile")
+    with pytest.raises(ValueError, match="denoise_stuff_margin_unit must be one of"):
+        Denoising("majority", "all", 1.0, 0.1, "spread")
 
 
 def test_fusion_keeps_instances_on_things_only():

@@ -280,20 +280,26 @@ def test_training_on_the_written_capture_scores_as_on_the_built_in_layout(
 
 
 @pytest.mark.slow
-def test_a_capture_without_depth_or_labels_trains_and_is_not_scored(small_scene, small_scene_dir, cache_root, tmp_path):
+@pytest.mark.parametrize(("depth", "mask_teacher"), [(False, "multiscale"), (True, "rgbd")])
+def test_a_capture_without_labels_trains_and_is_not_scored_but_viewed(
+    small_scene, small_scene_dir, cache_root, tmp_path, depth, mask_teacher
+):
     from pvlff.stages.evaluate import evaluate
+    from pvlff.stages.view import point_map
 
-    # COLMAP's way: no depth, a sparse point cloud, poses in their own units (here metres / 2)
+    # COLMAP's way: a sparse point cloud, poses in their own units (here metres / 2), and no depth;
+    # or an RGB-D capture (metric depth) without labels, for the RGB-D segmenter
+    units = 1.0 if depth else 0.5
     capture = write_nerfstudio(small_scene, tmp_path / "capture").parent
     meta = json.loads((capture / "transforms.json").read_text())
     del meta["pvlff"]
     for frame in meta["frames"]:
-        for key in ("depth_file_path", "pvlff_semantic_path", "pvlff_instance_path"):
+        for key in ("pvlff_semantic_path", "pvlff_instance_path", *(() if depth else ("depth_file_path",))):
             del frame[key]
         pose = np.asarray(frame["transform_matrix"])
-        pose[:3, 3] *= 2
+        pose[:3, 3] /= units
         frame["transform_matrix"] = pose.tolist()
-    xyz = small_scene.points.xyz[::20] * 2
+    xyz = small_scene.points.xyz[::20] / units
     write_ply(capture / "sparse_pc.ply", {"x": xyz[:, 0], "y": xyz[:, 1], "z": xyz[:, 2]})
     meta["ply_file_path"] = "sparse_pc.ply"
     (capture / "transforms.json").write_text(json.dumps(meta))
@@ -302,11 +308,16 @@ def test_a_capture_without_depth_or_labels_trains_and_is_not_scored(small_scene,
         "data=nerfstudio",
         f"data.root={capture}",
         f"data.reader.path={capture}",
-        "data.reader.metres_per_unit=0.5",
+        f"data.reader.metres_per_unit={units}",
     ]
-    teachers = ["teacher/vl=random_conv", "teacher/instance=multiscale"]  # the offline teachers that need no labels
+    teachers = ["teacher/vl=random_conv", f"teacher/instance={mask_teacher}"]  # offline, and they need no labels
     folder = trained_run(small_scene_dir, cache_root, tmp_path / "run", [*reader, *teachers])
     held_out = json.loads((folder / "metrics.json").read_text())
-    assert held_out["depth_l1"] is None and held_out["psnr"] > 12
+    assert (held_out["depth_l1"] is not None) == depth and held_out["psnr"] > 12
     with pytest.raises(ValueError, match="has no ground-truth labels to evaluate against .pvlff-query and pvlff-view"):
         evaluate(compose_config("eval", [f"run_dir={folder}", f"output_dir={tmp_path / 'eval'}"]))
+    # its instances show in pvlff-view, without phrases (the DINO-like teacher has no text side)
+    points, phrase_relevancy, _ = point_map(compose_config("view", [f"run_dir={folder}", "max_points=5000"]))
+    assert phrase_relevancy is None and points.modes == ("rgb", "instance") and len(points.xyz) > 500
+    assert len(np.unique(points.segments[0])) > 2
+    assert points.colours("instance", 0, None, 0.5, None).std() > 10

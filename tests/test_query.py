@@ -11,7 +11,7 @@ import pytest
 from conftest import compose_config, trained_run
 from data_modules.camera import PINHOLE, backproject
 from data_modules.ply import read_ply_vertices
-from pvlff.inference.relevancy import best_level, match_levels, relevancy
+from pvlff.inference.relevancy import PhraseRule, best_level, match_levels, relevancy, text_spread
 from pvlff.stages.query import query, visible_points
 from pvlff.teachers.base import NoTextEncoderError
 
@@ -63,6 +63,7 @@ def answered(run, tmp_path_factory):
             f"run_dir={run}",
             f"output_dir={out}",
             "phrases=[sofa,'the floor']",
+            "relevancy.rule=lerf",  # a field of a few steps: LERF's leads, not its own labels, find both
             "relevancy.threshold=0.6",
             "pictures.count=2",
         ],
@@ -78,7 +79,7 @@ def test_every_phrase_gets_its_points_instances_and_a_picture(answered, small_sc
         answer = result["phrases"][name]
         points = read_ply_vertices(out / folder / "points.ply")
         assert len(points["x"]) == answer["points_matching"] > 0
-        assert points["relevancy"].min() >= 0.6
+        assert points["relevancy"].min() >= answer["threshold"]
         assert answer["points"] == len(small_scene.points.xyz)
         assert answer["level"] in [m["level"] for m in answer["levels"]]
         best = max(m["iou"] for m in answer["levels"])
@@ -90,6 +91,16 @@ def test_every_phrase_gets_its_points_instances_and_a_picture(answered, small_sc
         assert picture.std() > 0.05 and picture.shape[0] > picture.shape[1] / 3  # two rows of three
     # the floor is most of the scene's lower points: it matches far more than the sofa does
     assert result["phrases"]["the floor"]["points_matching"] > result["phrases"]["sofa"]["points_matching"]
+
+
+def test_by_the_vocabulary_rule_a_synonym_matches_the_points_its_name_matches(run, tmp_path):
+    cfg = compose_config(
+        "query", [f"run_dir={run}", f"output_dir={tmp_path}", "phrases=[wall,'the wall',a piano]", "pictures.count=1"]
+    )
+    answers = query(cfg)["phrases"]
+    assert answers["wall"]["threshold"] == answers["the wall"]["threshold"] == 0.5
+    assert answers["wall"]["points_matching"] == answers["the wall"]["points_matching"] > 0
+    assert answers["a piano"]["threshold"] == cfg.relevancy.threshold  # names no class: LERF's answer
 
 
 def test_a_fixed_level_is_kept(run, tmp_path):
@@ -108,6 +119,7 @@ def test_a_fixed_level_is_kept(run, tmp_path):
         ("phrases=[a,a]", "repeated"),
         ("phrases=[sofa,'Sofa!']", "would share an output folder"),
         ("match.level=-1", "match.level must be auto or a level >= 0"),
+        ("relevancy.rule=best", "relevancy.rule must be one of lerf, vocabulary"),
     ],
 )
 def test_bad_phrases_and_levels_are_refused_before_anything_loads(tmp_path, override, match):
@@ -150,3 +162,43 @@ def test_relevancy_on_the_scenes_own_scale_is_the_same_for_a_teacher_of_any_simi
     assert (rel["exact_raw"] >= 0.95).sum() > 10 * max((rel["clip_raw"] >= 0.95).sum(), 1)  # raw cosines: not
     with pytest.raises(ValueError, match="relevancy.scale must be 'scene' or a positive number"):
         relevancy_scale("auto", exact, negatives)
+
+
+def clip_like(vectors: np.ndarray, side: np.ndarray, cosine: float) -> np.ndarray:
+    """Unit rows mostly along a direction `side` that none of them has: all their pairwise cosines
+    squeezed towards cosine**0 = 1 as a CLIP text or image space has them."""
+    out = cosine * vectors + np.sqrt(1 - cosine**2) * side
+    return out / np.linalg.norm(out, axis=-1, keepdims=True)
+
+
+def test_the_vocabulary_rule_finds_by_a_synonym_what_the_name_finds_and_an_absent_phrase_nothing():
+    rng = np.random.default_rng(1)
+    basis = np.linalg.qr(rng.normal(size=(32, 12)))[0].T  # [12, 32] orthonormal directions
+    prompts = basis[:5] + 0.3 * rng.normal(size=(5, 11)) @ basis[:11]  # sofa, bed, chair, wall, floor: not orthogonal
+    prompts /= np.linalg.norm(prompts, axis=1, keepdims=True)
+    negatives = basis[5:9]  # object, things, stuff, texture
+    sofa, bed = prompts[0], prompts[1]
+    synonym = 0.8 * sofa + 0.6 * basis[9]  # "couch": close to sofa only
+    neighbour = np.delete(prompts @ bed, 1).max()  # bed's nearest other class
+    assert neighbour > 0.1
+    # "a piano": nearest the bed of all prompts and nearer it than any negative, but half as near
+    # as the bed's nearest class is to it
+    absent = 0.5 * neighbour * bed + np.sqrt(1 - (0.5 * neighbour) ** 2) * basis[10]
+    side = basis[11]
+    truth = rng.integers(0, 5, 400)  # each point's class
+    points = clip_like(prompts[truth] + 0.15 * rng.normal(size=(400, 32)), side, 0.25)  # [400, 32]
+    labels = (points @ prompts.T).argmax(1)  # the field's own labels by the class names
+    assert 40 < (labels == 0).sum() < 200
+    for cosine in (1.0, 0.3):  # the same decisions in a text space of exact and of CLIP-like cosines
+        text = [clip_like(v, side, cosine) for v in (prompts, negatives, synonym, absent)]
+        p, n, syn, gone = (t / np.linalg.norm(t, axis=-1, keepdims=True) for t in text)
+        rule = PhraseRule(n, 10.0, 1.0, 0.7, p, np.arange(5), own_margin=0.25, gate_margin=0.0, spread=text_spread(p))
+        lerf = PhraseRule(n, 10.0, 1.0, 0.7, None)
+        for phrase in (p[0], syn):
+            rel, threshold = rule(points, phrase)
+            assert threshold == 0.5 and np.array_equal(rel >= threshold, labels == 0)
+        rel, threshold = rule(points, gone)  # names no prompt: LERF's answer, next to nothing here
+        assert threshold == 0.7 and np.array_equal(rel, lerf(points, gone)[0])
+        assert (rel >= threshold).mean() < 0.02, (rel >= threshold).mean()
+    rel, _ = lerf(points, synonym / np.linalg.norm(synonym))
+    assert (rel >= 0.7).sum() < 0.5 * (labels == 0).sum()  # LERF alone misses most of them

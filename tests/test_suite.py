@@ -60,3 +60,20 @@ def test_the_table_gives_each_room_and_the_mean_and_sd_over_rooms(suite):
     assert "| a | 0 | 60.0 |" in text and "| b | 0 | 70.0 |" in text
     assert "| **mean ± sd** | | 65.0 ± 7.1 |" in text  # sample sd of 60 and 70
     assert text.rstrip().endswith("| 10.0 ± 0.0 | – | 5.0 ± 0.0 |")
+
+
+def test_under_the_pvlff_protocol_scenes_are_totalled_by_their_summed_class_statistics(suite):
+    def metrics(iou, counts):
+        scores = dict.fromkeys(suite.COLUMNS, 50.0)
+        totals = {"iou": iou, "acc": iou, "counts": counts}
+        return {**scores, "semantic_totals": {"miou": totals}, "baseline_2d": {}}
+
+    commits = {"trained": "abc", "evaluated": "abc"}
+    rows = [  # scene a: class IoUs 0.9, 0.2 (mean 55); b: 0.1, 0.9 (50); classes summed: 1.9 / 3, 2.9 / 4
+        {"scene": "a", "seed": 0, "metrics": metrics([0, 1.8, 0.2], [0, 2, 1]), "commits": commits},
+        {"scene": "b", "seed": 0, "metrics": metrics([0, 0.1, 2.7], [0, 1, 3]), "commits": commits},
+    ]
+    assert suite.scene_totals(rows)["miou"] == pytest.approx(100 * (1.9 / 3 + 2.9 / 4) / 2)
+    assert "| **totalled (pvlff protocol)** | | – | – | – | – | 67.9 | – |" in suite.table(rows, "dev", "x")
+    del rows[1]["metrics"]["semantic_totals"]  # a scene scored under the benchmark's rules: no total
+    assert suite.scene_totals(rows) == {} and "totalled" not in suite.table(rows, "dev", "x")

@@ -79,6 +79,7 @@ class PanopticPrediction:
 
 
 DENOISE_SCOPES = ("all", "things")
+MARGIN_UNITS = ("cosine", "quantile")
 
 
 @dataclass(frozen=True)
@@ -95,12 +96,17 @@ class Denoising:
     runner-up class by at least this cosine margin keeps its class: a cluster that reaches across a
     surface cannot take the surface's elements the field is sure of, while unsure ones still take
     the vote (thing elements are left to min_share: a thing class kept against its instance would
-    make a segment of its own); None: none is kept for its margin (published)."""
+    make a segment of its own); None: none is kept for its margin (published). stuff_margin_unit:
+    cosine (the margin is a cosine difference) or quantile (the margin is the `stuff_margin`
+    quantile of the leads of the raw stuff elements labelled together, a view's or a point set's:
+    relative to the teacher's own similarity scale, so one value fits an exact embedding and a
+    CLIP-family teacher whose leads are a few hundredths)."""
 
     method: str
     scope: str
     min_share: float
     stuff_margin: float | None
+    stuff_margin_unit: str = "cosine"
 
     def __post_init__(self):
         if self.method not in ("majority", "similarity"):
@@ -109,8 +115,22 @@ class Denoising:
             raise ValueError(f"denoise_scope must be one of {DENOISE_SCOPES}, got {self.scope!r}")
         if not 0.0 <= self.min_share <= 1.0:
             raise ValueError(f"denoise_min_share must lie in [0, 1], got {self.min_share}")
-        if self.stuff_margin is not None and not 0.0 <= self.stuff_margin <= 2.0:
-            raise ValueError(f"denoise_stuff_margin must be null or a cosine margin in [0, 2], got {self.stuff_margin}")
+        if self.stuff_margin_unit not in MARGIN_UNITS:
+            raise ValueError(f"denoise_stuff_margin_unit must be one of {MARGIN_UNITS}, got {self.stuff_margin_unit!r}")
+        top = 2.0 if self.stuff_margin_unit == "cosine" else 1.0
+        if self.stuff_margin is not None and not 0.0 <= self.stuff_margin <= top:
+            unit = self.stuff_margin_unit
+            raise ValueError(f"denoise_stuff_margin must be null or a {unit} in [0, {top:g}], got {self.stuff_margin}")
+
+    def sure_stuff(self, semantic: np.ndarray, similarity: np.ndarray, thing_mask: np.ndarray) -> np.ndarray:
+        """[...] bool: the raw stuff elements whose lead [..., G] reaches the stuff margin."""
+        stuff = ~is_thing(semantic, thing_mask)
+        lead = prompt_margin(similarity)
+        if self.stuff_margin_unit == "cosine":
+            return stuff & (lead >= self.stuff_margin)
+        if not stuff.any():
+            return stuff
+        return stuff & (lead >= np.quantile(lead[stuff], self.stuff_margin))
 
 
 def predict_labels(
@@ -139,6 +159,5 @@ def predict_labels(
     if denoising.min_share < 1:
         denoised = np.where(class_share(semantic, segments) >= denoising.min_share, semantic, denoised)
     if denoising.stuff_margin is not None:
-        sure_stuff = ~is_thing(semantic, thing_mask) & (prompt_margin(similarity) >= denoising.stuff_margin)
-        denoised = np.where(sure_stuff, semantic, denoised)
+        denoised = np.where(denoising.sure_stuff(semantic, similarity, thing_mask), semantic, denoised)
     return PanopticPrediction(semantic, denoised, segments)

@@ -1,10 +1,23 @@
 """How much a phrase applies to each pixel or point, and which instances (at which level of the
 hierarchy) it picks out.
 
-Relevancy is LERF's (Kerr et al. 2023, section 3.3): against each canonical negative phrase
-("object", "things", "stuff", "texture"), the pairwise softmax of the query's and the negative's
-similarity, and the lowest of those; 0.5 means the query fits no better than the closest
-negative. The level is chosen per query (the paper's future work): the level whose matched
+Two rules (`relevancy.rule`):
+- `lerf`: LERF's (Kerr et al. 2023, section 3.3): against each canonical negative phrase ("object",
+  "things", "stuff", "texture"), the pairwise softmax of the query's and the negative's
+  similarity, and the lowest of those; 0.5 means the query fits no better than the closest
+  negative. With a CLIP-family teacher's cosines (a right prompt at 0.2-0.35, leads of a few
+  hundredths) a synonym or a paraphrase rarely clears a negative by a margin that a name does.
+- `vocabulary`: the phrase is read through a vocabulary of prompts (the class names by default).
+  On the text side the phrase names the prompts within `own_margin` of its most similar one,
+  provided it is as close to that one as the vocabulary's nearest other class is (less
+  `gate_margin`) and closer than every canonical negative (margins in units of the vocabulary's
+  own spread of text similarities, so no absolute cosine). On the field side a
+  point is relevant where its most similar prompt is one the phrase names: the same decision as
+  the field's semantic labels, so a synonym or a paraphrase finds what its name finds. A phrase
+  that names no prompt ("a piano" in a room of furniture) falls back to `lerf`, which keeps any
+  phrase open to the field.
+
+The level is chosen per query (the paper's future work): the level whose matched
 segments best cover the relevant points (highest IoU), so a phrase for a whole object takes the
 object, and a phrase for a part takes the parts where the hierarchy has them.
 """
@@ -60,6 +73,81 @@ def relevancy_scale(setting, features: np.ndarray, negatives: np.ndarray) -> flo
     if isinstance(setting, int | float) and setting > 0:
         return float(setting)
     raise ValueError(f"relevancy.scale must be 'scene' or a positive number, got {setting!r}")
+
+
+def text_spread(prompts: np.ndarray) -> float:
+    """The standard deviation of the pairwise cosines of a vocabulary's unit embeddings [K, C]:
+    the unit its text-side margins are read in."""
+    if len(prompts) < 2:
+        raise ValueError("the vocabulary rule needs at least two prompts to read a spread from")
+    sims = prompts @ prompts.T
+    spread = float(sims[~np.eye(len(prompts), dtype=bool)].std())
+    if not spread > 0:
+        raise ValueError("the vocabulary's prompts are equally similar to each other: no spread to read margins in")
+    return spread
+
+
+def named_prompts(
+    query: np.ndarray,
+    prompts: np.ndarray,
+    meanings: np.ndarray,
+    negatives: np.ndarray,
+    own_margin: float,
+    gate_margin: float,
+    spread: float,
+) -> np.ndarray | None:
+    """For a unit query [C], the vocabulary [K, C] with the meaning (class) of each prompt [K] and
+    the canonical negatives [M, C]: which prompts [K] bool the phrase names (those within
+    `own_margin` spreads of its most similar prompt), or None where it names none: its most
+    similar prompt is farther from it than that prompt's nearest prompt of another meaning (less
+    `gate_margin` spreads), or than a canonical negative. So a phrase names a class when it is as
+    close to it as the vocabulary's classes are to each other: "a place to sleep" names the bed,
+    "a piano" names no table."""
+    sims = prompts @ query
+    best = int(sims.argmax())
+    neighbour = np.where(meanings == meanings[best], -np.inf, prompts @ prompts[best]).max()
+    if sims[best] < neighbour - gate_margin * spread or sims[best] < (negatives @ query).max():
+        return None
+    return sims >= sims[best] - own_margin * spread
+
+
+def vocabulary_relevancy(
+    features: np.ndarray, named: np.ndarray, prompts: np.ndarray, temperature: float, scale: float
+) -> np.ndarray:
+    """features [..., C] -> relevancy [...] in (0, 1): the sigmoid of how far the best named prompt
+    [K] bool leads the best other prompt [K, C] (t / s as in `relevancy`); 0.5 at the boundary of
+    the field's own labels."""
+    flat = _unit(features)
+    if named.all():
+        return np.ones(features.shape[:-1])
+    sims = flat @ prompts.T
+    lead = sims[:, named].max(-1) - sims[:, ~named].max(-1)
+    return (1.0 / (1.0 + np.exp(-temperature * lead / scale))).reshape(features.shape[:-1])
+
+
+@dataclass(frozen=True)
+class PhraseRule:
+    """How much a phrase applies to features, by one of the two rules (module docstring)."""
+
+    negatives: np.ndarray  # [M, C] unit, the canonical negatives
+    temperature: float
+    scale: float  # `relevancy_scale`
+    threshold: float  # of the lerf rule (the vocabulary rule's fallback)
+    vocabulary: np.ndarray | None  # [K, C] unit prompts; None: the lerf rule
+    meanings: np.ndarray | None = None  # [K] the class each prompt stands for (prompts of one class: one meaning)
+    own_margin: float = 0.0  # vocabulary rule, in units of `spread`
+    gate_margin: float = 0.0
+    spread: float = 1.0  # `text_spread` of the vocabulary
+
+    def __call__(self, features: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, float]:
+        """features [..., C], a unit query [C] -> relevancy [...] and the value at which it matches."""
+        if self.vocabulary is not None:
+            named = named_prompts(
+                query, self.vocabulary, self.meanings, self.negatives, self.own_margin, self.gate_margin, self.spread
+            )
+            if named is not None:
+                return vocabulary_relevancy(features, named, self.vocabulary, self.temperature, self.scale), 0.5
+        return relevancy(features, query, self.negatives, self.temperature, self.scale), self.threshold
 
 
 @dataclass(frozen=True)

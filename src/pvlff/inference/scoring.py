@@ -60,7 +60,8 @@ def score(
     others `protocol`'s (benchmark or pvlff: the paper's evaluator). None where the prediction lacks
     what a key needs. Where the error is: `per_class` (by class name: PQ, SQ, RQ, TP, FP, FN, raw
     and denoised IoU, mCov of things) and `thing_instances` (predicted and GT thing segments, on
-    pixels with a GT label)."""
+    pixels with a GT label). Under the pvlff protocol, `semantic_totals` holds the per-class
+    sums and view counts of mIoU / mAcc (raw and denoised) that scenes are totalled by."""
     if panoptic_classes not in ("raw", "denoised"):
         raise ValueError(f"panoptic_classes must be raw or denoised, got {panoptic_classes!r}")
     if protocol not in PROTOCOLS:
@@ -72,11 +73,14 @@ def score(
     if pred.semantic is not None:
         raw = semantic_of(pred.semantic, gt_semantic, n, void)
         out["miou"], out["macc"] = raw["miou"], raw["macc"]
+        totals = {"miou": totals_of(raw)} if "sums" in raw else None
         for c in np.flatnonzero(~np.isnan(raw["iou"])):
             per_class.setdefault(int(c), {})["iou"] = 100 * float(raw["iou"][c])
     if pred.denoised is not None:
         den = semantic_of(pred.denoised, gt_semantic, n, void)
         out["miou_denoised"], out["macc_denoised"] = den["miou"], den["macc"]
+        if totals is not None:
+            totals["miou_denoised"] = totals_of(den)
         for c in np.flatnonzero(~np.isnan(den["iou"])):
             per_class.setdefault(int(c), {})["iou_denoised"] = 100 * float(den["iou"][c])
         chosen = pred.semantic if panoptic_classes == "raw" else pred.denoised
@@ -98,5 +102,13 @@ def score(
         out["mcov"], out["mwcov"] = cov["mcov"], cov["mwcov"]
         for c, mcov in cov["per_class"].items():
             per_class.setdefault(c, {})["mcov"] = mcov
+    if pred.semantic is not None and totals is not None:
+        out["semantic_totals"] = totals
     out["per_class"] = {classes.names[c]: per_class[c] for c in sorted(per_class)}
     return out
+
+
+def totals_of(scores: dict) -> dict:
+    """The per-class sums and view counts of a per-view semantic score, as JSON lists."""
+    return {"iou": scores["sums"]["iou"].tolist(), "acc": scores["sums"]["acc"].tolist(),
+            "counts": scores["counts"].tolist()}  # fmt: skip

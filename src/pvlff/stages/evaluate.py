@@ -206,7 +206,9 @@ def cluster_instances(cfg: DictConfig, features: np.ndarray, path: Path, step: i
 
 def labels(cfg: DictConfig, prompts: Prompts | None, similarity, segments, classes: ClassSet) -> PanopticPrediction:
     """`predict_labels` with the evaluation's denoising settings."""
-    denoising = Denoising(cfg.denoise, cfg.denoise_scope, cfg.denoise_min_share, cfg.denoise_stuff_margin)
+    denoising = Denoising(
+        cfg.denoise, cfg.denoise_scope, cfg.denoise_min_share, cfg.denoise_stuff_margin, cfg.denoise_stuff_margin_unit
+    )
     return predict_labels(prompts, similarity, segments, denoising, classes.void_id, classes.thing_mask)
 
 
@@ -284,6 +286,7 @@ def evaluate(cfg: DictConfig) -> dict:
         "denoise_scope": cfg.denoise_scope,
         "denoise_min_share": cfg.denoise_min_share,
         "denoise_stuff_margin": cfg.denoise_stuff_margin,
+        "denoise_stuff_margin_unit": cfg.denoise_stuff_margin_unit,
         "panoptic_classes": cfg.panoptic_classes,
         "min_class_fraction": cfg.min_class_fraction,
         "protocol": cfg.protocol,

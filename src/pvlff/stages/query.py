@@ -12,16 +12,18 @@ from pathlib import Path
 import numpy as np
 import torch
 from hydra.utils import instantiate
-from omegaconf import DictConfig
+from omegaconf import DictConfig, OmegaConf
 
 from data_modules.atomic import atomic_file
 from data_modules.camera import project
+from data_modules.classes import ClassSet
 from data_modules.label_colors import instance_colors
 from data_modules.ply import write_ply
 from data_modules.point_fusion import fuse_labelled_frames
 from data_modules.scene import Scene
 from pvlff.inference.clustering import InstanceClusters
-from pvlff.inference.relevancy import LevelMatch, best_level, match_levels, relevancy, relevancy_scale
+from pvlff.inference.prompts import prompt_set
+from pvlff.inference.relevancy import LevelMatch, PhraseRule, best_level, match_levels, relevancy_scale, text_spread
 from pvlff.model.module import PanopticFieldModule
 from pvlff.stages.evaluate import (
     check_views_in_bounds,
@@ -70,6 +72,38 @@ def embed(teacher, words: list[str]) -> np.ndarray:
     """Unit embeddings [P, C] of `words` through the teacher's text side."""
     emb = np.asarray(teacher.encode_text(words), np.float32)
     return emb / np.maximum(np.linalg.norm(emb, axis=1, keepdims=True), 1e-12)
+
+
+RULES = ("lerf", "vocabulary")
+
+
+def check_rule(rule) -> None:
+    if rule not in RULES:
+        raise ValueError(f"relevancy.rule must be one of {', '.join(RULES)}, got {rule!r}")
+
+
+def phrase_rule(relevancy_cfg: DictConfig, teacher, classes: ClassSet, features: np.ndarray) -> PhraseRule:
+    """`relevancy` of conf/query.yaml as a rule, its scale read from the points' features [N, C]."""
+    negatives = embed(teacher, list(relevancy_cfg.negatives))
+    check_rule(relevancy_cfg.rule)
+    vocabulary, meanings, spread = None, None, 1.0
+    if relevancy_cfg.rule == "vocabulary":
+        v = relevancy_cfg.vocabulary
+        prompts = prompt_set(v.source, classes, v.file, list(v.words), None, v.max).encode(teacher)
+        vocabulary, spread = prompts.embeddings, text_spread(prompts.embeddings)
+        # a prompt of no class (-1) is a meaning of its own
+        meanings = np.where(prompts.class_ids >= 0, prompts.class_ids, -1 - np.arange(len(prompts.words)))
+    return PhraseRule(
+        negatives=negatives,
+        temperature=float(relevancy_cfg.temperature),
+        scale=relevancy_scale(relevancy_cfg.scale, features, negatives),
+        threshold=float(relevancy_cfg.threshold),
+        vocabulary=vocabulary,
+        meanings=meanings,
+        own_margin=float(relevancy_cfg.vocabulary.own_margin),
+        gate_margin=float(relevancy_cfg.vocabulary.gate_margin),
+        spread=spread,
+    )
 
 
 def scene_points(scene: Scene, voxel_m: float) -> tuple[np.ndarray, np.ndarray]:
@@ -182,10 +216,11 @@ def query(cfg: DictConfig) -> dict:
     the output folder, and return what query.json holds."""
     words = check_phrases(cfg.phrases, cfg.max_phrases)
     check_level(cfg.match.level)  # before minutes of loading
+    check_rule(cfg.relevancy.rule)
     out_dir = Path(cfg.output_dir)
     run, train_cfg, scene, module, caches = open_run(cfg)
-    emb = embed(text_teacher(train_cfg, run), words + list(cfg.relevancy.negatives))
-    queries, negatives = emb[: len(words)], emb[len(words) :]
+    teacher = text_teacher(train_cfg, run)
+    queries = embed(teacher, words)
     if cfg.views not in scene.split:
         raise ValueError(f"views must be one of {sorted(scene.split)}, got {cfg.views!r}")
     check_views_in_bounds(module, scene, scene.split[cfg.views])
@@ -200,11 +235,11 @@ def query(cfg: DictConfig) -> dict:
     rendered: dict[int, dict] = {}  # frame -> its rendering, shared by the phrases that picture it
     point_levels = by_level(clusters, clusters.assign(at_points["instance"]))  # [L, N]
 
-    t, threshold = float(cfg.relevancy.temperature), float(cfg.relevancy.threshold)
-    scale = relevancy_scale(cfg.relevancy.scale, at_points["semantic"], negatives)  # the points' own, for views too
+    class_set = scene.classes or ClassSet.from_config(train_cfg.classes)  # a capture without labels: the run's set
+    rule = phrase_rule(cfg.relevancy, teacher, class_set, at_points["semantic"])  # the points' scale, for views too
     answers = {}
     for word, q in zip(words, queries, strict=True):
-        rel = relevancy(at_points["semantic"], q, negatives, t, scale)
+        rel, threshold = rule(at_points["semantic"], q)
         relevant = rel >= threshold
         matches = match_levels(point_levels, relevant, cfg.match.min_share)
         match = chosen_match(cfg, matches)
@@ -215,10 +250,11 @@ def query(cfg: DictConfig) -> dict:
             rendered_view(module, scene, clusters, f, cfg.chunk, rendered)
             for f in picture_frames(cfg, scene, xyz[relevant])
         ]
-        rels = [relevancy(v["semantic"], q, negatives, t, scale) for v in views]
+        rels = [rule(v["semantic"], q)[0] for v in views]
         phrase_picture(folder / "relevancy.png", word, views, rels, match, threshold)
         answers[word] = {
             "points_matching": int(relevant.sum()),
+            "threshold": threshold,
             "points": len(xyz),
             "level": match.level,
             "levels": [{"level": m.level, "instances": len(m.segments), "iou": round(m.iou, 4)} for m in matches],
@@ -236,13 +272,7 @@ def query(cfg: DictConfig) -> dict:
     result = {
         "run_dir": str(run),
         "checkpoint": str(caches["checkpoint"]),
-        "relevancy": {
-            "negatives": list(cfg.relevancy.negatives),
-            "temperature": t,
-            "threshold": threshold,
-            "scale": cfg.relevancy.scale,
-            "scale_value": scale,
-        },
+        "relevancy": {**OmegaConf.to_container(cfg.relevancy, resolve=True), "scale_value": rule.scale},
         "match": {"level": cfg.match.level, "min_share": cfg.match.min_share},
         "phrases": answers,
     }

@@ -16,9 +16,9 @@ from omegaconf import DictConfig
 from data_modules.classes import ClassSet
 from data_modules.label_colors import class_colors, instance_colors
 from pvlff.inference.prompts import prompt_set
-from pvlff.inference.relevancy import relevancy, relevancy_scale
 from pvlff.stages.evaluate import open_run
-from pvlff.stages.query import by_level, embed, instance_clusters, scene_points, text_teacher
+from pvlff.stages.query import by_level, embed, instance_clusters, phrase_rule, scene_points, text_teacher
+from pvlff.teachers.base import NoTextEncoderError
 
 log = logging.getLogger(__name__)
 
@@ -32,17 +32,22 @@ class PointMap:
 
     xyz: np.ndarray  # [N, 3] float32
     rgb: np.ndarray  # [N, 3] uint8
-    semantic: np.ndarray  # [N, C] F_S at the points
-    classes: np.ndarray  # [N] scene class of the top prompt
+    semantic: np.ndarray | None  # [N, C] F_S at the points; None: a run whose teacher has no text side
+    classes: np.ndarray | None  # [N] scene class of the top prompt (None with semantic)
     class_palette: np.ndarray  # [K, 3] uint8
     segments: np.ndarray  # [L, N] instance ids at every level
+
+    @property
+    def modes(self) -> tuple[str, ...]:
+        """The colour modes this map has: class and relevancy need a text side."""
+        return MODES if self.classes is not None else ("rgb", "instance")
 
     def colours(
         self, mode: str, level: int, rel: np.ndarray | None, threshold: float, picked: int | None
     ) -> np.ndarray:
         """[N, 3] uint8 colours of the points; the picked instance (at `level`) stays bright, the rest dims."""
-        if mode not in MODES:
-            raise ValueError(f"colour mode must be one of {MODES}, got {mode!r}")
+        if mode not in self.modes:
+            raise ValueError(f"colour mode must be one of {self.modes}, got {mode!r}")
         if mode == "rgb":
             out = self.rgb.astype(np.float64)
         elif mode == "class":
@@ -83,12 +88,19 @@ def check_host(host: str, allow_remote: bool) -> None:
         )
 
 
-def point_map(cfg: DictConfig) -> tuple[PointMap, Callable[[str], np.ndarray], tuple[str, ...]]:
-    """The scene's points as the trained field sees them, a function phrase -> relevancy [N], and
-    the class names."""
+PhraseRelevancy = Callable[[str], tuple[np.ndarray, float]]
+
+
+def point_map(cfg: DictConfig) -> tuple[PointMap, PhraseRelevancy | None, tuple[str, ...]]:
+    """The scene's points as the trained field sees them, a function phrase -> its relevancy [N] and
+    the value at which a point matches (None: the run's teacher has no text side, so the map shows
+    colours and instances only), and the class names."""
     run, train_cfg, scene, module, caches = open_run(cfg)
-    teacher = text_teacher(train_cfg, run)  # loaded once: every typed phrase goes through it
-    negatives = embed(teacher, list(cfg.relevancy.negatives))
+    try:
+        teacher = text_teacher(train_cfg, run)  # loaded once: every typed phrase goes through it
+    except NoTextEncoderError as err:
+        log.info("%s: the viewer shows colours and instances only", err)
+        teacher = None
     xyz, rgb = scene_points(scene, cfg.points_voxel_m)
     if len(xyz) > cfg.max_points:  # the browser draws every point it is sent
         keep = np.sort(np.random.default_rng(cfg.seed).choice(len(xyz), cfg.max_points, replace=False))
@@ -97,22 +109,26 @@ def point_map(cfg: DictConfig) -> tuple[PointMap, Callable[[str], np.ndarray], t
         at = {k: v.numpy() for k, v in module.query_points(torch.from_numpy(xyz).float(), cfg.chunk).items()}
     clusters = instance_clusters(cfg, module, scene, caches["checkpoint"])
     class_set = scene.classes or ClassSet.from_config(train_cfg.classes)  # a capture without labels: the run's set
-    names = prompt_set("classes", class_set, None, [], None, len(class_set)).encode(teacher)
-    classes = names.class_ids[names.classify(at["semantic"])[0]]  # the class names as prompts
+    semantic = at["semantic"] if teacher is not None else None
+    classes = None
+    if semantic is not None:
+        names = prompt_set("classes", class_set, None, [], None, len(class_set)).encode(teacher)
+        classes = names.class_ids[names.classify(semantic)[0]]  # the class names as prompts
     points = PointMap(
         xyz=xyz.astype(np.float32),
         rgb=rgb,
-        semantic=at["semantic"],
+        semantic=semantic,
         classes=classes,
         class_palette=class_colors(len(class_set), class_set.void_id),
         segments=by_level(clusters, clusters.assign(at["instance"])),
     )
 
-    scale = relevancy_scale(cfg.relevancy.scale, points.semantic, negatives)
+    if semantic is None:
+        return points, None, class_set.names
+    rule = phrase_rule(cfg.relevancy, teacher, class_set, semantic)
 
-    def phrase_relevancy(phrase: str) -> np.ndarray:
-        q = embed(teacher, [phrase])[0]
-        return relevancy(points.semantic, q, negatives, cfg.relevancy.temperature, scale)
+    def phrase_relevancy(phrase: str) -> tuple[np.ndarray, float]:
+        return rule(semantic, embed(teacher, [phrase])[0])
 
     return points, phrase_relevancy, class_set.names
 
@@ -128,24 +144,29 @@ def view(cfg: DictConfig) -> None:
     server.initial_camera.up = tuple(cfg.camera.up)
     server.initial_camera.look_at = tuple((lo + hi) / 2)
     server.initial_camera.position = tuple((lo + hi) / 2 + (hi - lo) * np.asarray(cfg.camera.offset))
-    state = {"rel": None, "picked": None}
+    state = {"rel": None, "threshold": 0.5, "picked": None}
     cloud = server.scene.add_point_cloud("/points", points.xyz, points.rgb, point_size=cfg.point_size)
-    mode = server.gui.add_dropdown("Colour by", MODES, initial_value="rgb")
-    query_box = server.gui.add_text("Query", initial_value="")
+    mode = server.gui.add_dropdown("Colour by", points.modes, initial_value="rgb")
+    query_box = server.gui.add_text("Query", initial_value="", disabled=phrase_relevancy is None)
     level = server.gui.add_slider("Level", min=0, max=max(len(points.segments) - 1, 1), step=1, initial_value=0)
-    info = server.gui.add_markdown("Type a phrase, or click a point to pick its instance.")
-    threshold = float(cfg.relevancy.threshold)
+    info = server.gui.add_markdown(
+        "Type a phrase, or click a point to pick its instance."
+        if phrase_relevancy is not None
+        else "Click a point to pick its instance (this run's teacher has no text side: no phrases)."
+    )
 
     def redraw() -> None:
         lv = min(int(level.value), len(points.segments) - 1)
-        cloud.colors = points.colours(mode.value, lv, state["rel"], threshold, state["picked"])
+        cloud.colors = points.colours(mode.value, lv, state["rel"], state["threshold"], state["picked"])
 
     @query_box.on_update
     def _(_event) -> None:
         phrase = query_box.value.strip()
-        state["rel"] = phrase_relevancy(phrase) if phrase else None
+        if phrase_relevancy is None:
+            return
+        state["rel"], state["threshold"] = phrase_relevancy(phrase) if phrase else (None, 0.5)
         if phrase:
-            hits = int((state["rel"] >= threshold).sum())
+            hits = int((state["rel"] >= state["threshold"]).sum())
             info.content = f"**{phrase}**: {hits} of {len(points.xyz)} points match"
             log.info("query %r: %d of %d points match", phrase, hits, len(points.xyz))
             mode.value = "relevancy"  # redraws through the mode's callback
@@ -158,7 +179,7 @@ def view(cfg: DictConfig) -> None:
         state["picked"] = None if hit is None else int(points.segments[lv, hit])
         if hit is not None:
             members = int((points.segments[lv] == state["picked"]).sum())
-            name = class_names[points.classes[hit]]
+            name = class_names[points.classes[hit]] if points.classes is not None else "no class (no text side)"
             info.content = f"instance {state['picked']} at level {lv}: {members} points, {name}"
             log.info("picked instance %d at level %d (%d points, %s)", state["picked"], lv, members, name)
         redraw()
