@@ -3,8 +3,8 @@ table (per room, and mean ± sd over rooms and seeds), naming the split and the 
 
 - `draw`: write conf/suite/test.yaml from conf/suite/test_rule.yaml (done once, before any test
   room is scored; tests/test_suite.py checks the file is the rule's draw).
-- `run --split dev|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [--reevaluate] [-- pvlff-train
-  overrides]`: for every room,
+- `run --split dev|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [--reevaluate] [--eval
+  pvlff-eval overrides, e.g. protocol=pvlff] [-- pvlff-train overrides]`: for every room,
   generate it (skipped when up to date), then `pvlff-train experiment=builtin_cpu
   evaluate_after=true` into outputs/suite/<tag>/<room>/seed<k> (teacher caches computed on
   demand; a finished run is skipped, an interrupted one resumes: the suite can run in parts),
@@ -110,9 +110,11 @@ def commit() -> str:
     return (out.stdout.strip() or "unknown") + ("+changes" if dirty.stdout.strip() else "")
 
 
-def run_room(room: dict, seed: int, folder: Path, overrides: list[str], reevaluate: bool) -> dict:
-    """Generate a room and train + evaluate on it into `folder` (skipped when finished there,
-    evaluated again with `reevaluate`)."""
+def run_room(
+    room: dict, seed: int, folder: Path, overrides: list[str], eval_overrides: list[str], reevaluate: bool
+) -> dict:
+    """Generate a room and train + evaluate on it (with `eval_overrides` of pvlff-eval) into
+    `folder` (skipped when finished there, evaluated again with `reevaluate`)."""
     generate = scene_overrides(room)
     subprocess.run([BIN / "pvlff-generate", *generate, "progress=false"], check=True)
     scene = f"{room['name']}-s{room['seed']}"
@@ -121,7 +123,7 @@ def run_room(room: dict, seed: int, folder: Path, overrides: list[str], reevalua
         f"data.scene={scene}",
         f"seed={seed}",
         "evaluate_after=true",
-        "eval_overrides=['panels=false']",
+        "eval_overrides=[" + ",".join(f"'{o}'" for o in ["panels=false", *eval_overrides]) + "]",
         "trainer.enable_progress_bar=false",
         f"hydra.run.dir={folder}",
         *overrides,
@@ -132,6 +134,7 @@ def run_room(room: dict, seed: int, folder: Path, overrides: list[str], reevalua
         stamps.write_text(json.dumps({"trained": commit(), "evaluated": commit()}))
     elif reevaluate:  # the trained run kept, its evaluation redone with today's pvlff-eval settings
         again = [f"run_dir={folder}", f"output_dir={folder}/eval", f"hydra.run.dir={folder}/eval", "panels=false"]
+        again += eval_overrides
         subprocess.run([BIN / "pvlff-eval", *again], check=True, env=os.environ)
         stamps.write_text(json.dumps({**read_commits(folder), "evaluated": commit()}))
     return json.loads((folder / "eval" / "metrics.json").read_text())
@@ -188,7 +191,10 @@ def scene_totals(rows: list[dict]) -> dict:
     return out
 
 
-def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only: list[str], reevaluate: bool) -> dict:
+def run_split(
+    split: str, seeds: list[int], tag: str, overrides: list[str], eval_overrides: list[str], only: list[str],
+    reevaluate: bool,
+) -> dict:  # fmt: skip
     """Every room of `split` (or those named in `only`, e.g. room-s0) at every seed, then the table."""
     rooms = OmegaConf.to_container(OmegaConf.load(SUITE / f"{split}.yaml"))["rooms"]
     rooms = [r for r in rooms if not only or f"{r['name']}-s{r['seed']}" in only]
@@ -198,7 +204,7 @@ def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only
         for seed in seeds:
             scene = f"{room['name']}-s{room['seed']}"
             folder = out / scene / f"seed{seed}"
-            metrics = run_room(room, seed, folder, overrides, reevaluate)
+            metrics = run_room(room, seed, folder, overrides, eval_overrides, reevaluate)
             rows.append({"scene": scene, "seed": seed, "metrics": metrics, "commits": read_commits(folder)})
     text = table(rows, split, tag)
     print(text)
@@ -209,6 +215,7 @@ def run_split(split: str, seeds: list[int], tag: str, overrides: list[str], only
         "tag": tag,
         "tabulated_at": commit(),
         "overrides": overrides,
+        "eval_overrides": eval_overrides,
         "totalled_pvlff_protocol": scene_totals(rows),
         "rows": [
             {
@@ -237,9 +244,10 @@ if __name__ == "__main__":
     run.add_argument("--tag", default="default")
     run.add_argument("--rooms", nargs="+", default=[], help="only these rooms of the split (e.g. room-s0)")
     run.add_argument("--reevaluate", action="store_true", help="evaluate finished runs again (new pvlff-eval settings)")
+    run.add_argument("--eval", nargs="*", default=[], help="pvlff-eval overrides (e.g. protocol=pvlff)")
     run.add_argument("overrides", nargs="*", help="pvlff-train overrides (after --)")
     args = parser.parse_args()
     if args.command == "draw":
         print(f"wrote {write_test_split()}")
     else:
-        run_split(args.split, args.seeds, args.tag, args.overrides, args.rooms, args.reevaluate)
+        run_split(args.split, args.seeds, args.tag, args.overrides, args.eval, args.rooms, args.reevaluate)

@@ -77,3 +77,24 @@ def test_under_the_pvlff_protocol_scenes_are_totalled_by_their_summed_class_stat
     assert "| **totalled (pvlff protocol)** | | – | – | – | – | 67.9 | – |" in suite.table(rows, "dev", "x")
     del rows[1]["metrics"]["semantic_totals"]  # a scene scored under the benchmark's rules: no total
     assert suite.scene_totals(rows) == {} and "totalled" not in suite.table(rows, "dev", "x")
+
+
+def test_the_evaluation_overrides_reach_both_the_first_evaluation_and_a_reevaluation(suite, monkeypatch, tmp_path):
+    calls, real_run = [], suite.subprocess.run
+
+    def fake_run(cmd, **kwargs):
+        if cmd[0] == "git":  # the commit stamp
+            return real_run(cmd, **kwargs)
+        calls.append([str(c) for c in cmd])
+        if str(cmd[0]).endswith("pvlff-train"):  # a finished run: its evaluation on disk
+            (tmp_path / "eval").mkdir(exist_ok=True)
+            (tmp_path / "eval" / "metrics.json").write_text("{}")
+
+    monkeypatch.setattr(suite.subprocess, "run", fake_run)
+    room = {"name": "room", "seed": 1, "scene": {}}
+    suite.run_room(room, 0, tmp_path, ["trainer.max_steps=5"], ["protocol=pvlff"], reevaluate=False)
+    train = next(c for c in calls if c[0].endswith("pvlff-train"))
+    assert "eval_overrides=['panels=false','protocol=pvlff']" in train and "trainer.max_steps=5" in train
+    suite.run_room(room, 0, tmp_path, [], ["protocol=pvlff"], reevaluate=True)
+    again = calls[-1]
+    assert again[0].endswith("pvlff-eval") and again[-1] == "protocol=pvlff" and f"run_dir={tmp_path}" in again
