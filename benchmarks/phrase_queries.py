@@ -79,7 +79,7 @@ def rules_of(args, defaults, negatives: np.ndarray, vocabulary, neg_sims: np.nda
     for margin, gate in itertools.product(args.own_margins, args.gate_margins):
         rules[f"vocabulary|{margin}|{gate}"] = PhraseRule(
             negatives, defaults.temperature, scale, defaults.threshold, vocabulary.embeddings,
-            vocabulary.class_ids, margin, gate, spread,
+            vocabulary.meanings, margin, gate, spread,
         )  # fmt: skip
     return rules
 

@@ -63,14 +63,20 @@ class Prompts:
         sims = np.concatenate([part @ self.embeddings.T for part in np.split(flat, range(chunk, len(flat), chunk))])
         return sims.argmax(-1).reshape(features.shape[:-1]), sims.reshape(*features.shape[:-1], -1)
 
+    @property
+    def meanings(self) -> np.ndarray:
+        """[P] what each prompt means: its class id, or -1 - its index for a prompt of no class (a
+        meaning of its own)."""
+        return np.where(self.class_ids >= 0, self.class_ids, -1 - np.arange(len(self.words)))
+
     def by_class(self, similarity: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Similarities to the prompts [..., P] -> to their meanings [..., G] and the class of each
         meaning [G] (-1: none): the prompts of one class become one meaning (their highest
         similarity, so the argmax picks the class of the top prompt), a prompt of no class stays
         one of its own. In order of first appearance; unchanged where no two prompts share a class."""
         groups: dict[int, list[int]] = {}
-        for p, c in enumerate(self.class_ids.tolist()):
-            groups.setdefault(c if c >= 0 else -1 - p, []).append(p)
+        for p, m in enumerate(self.meanings.tolist()):
+            groups.setdefault(m, []).append(p)
         if len(groups) == len(self.words):
             return similarity, self.class_ids
         grouped = np.stack([similarity[..., cols].max(-1) for cols in groups.values()], axis=-1)

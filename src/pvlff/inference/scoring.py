@@ -70,6 +70,7 @@ def score(
     n, void = len(classes), classes.void_id
     out = dict.fromkeys(KEYS)
     per_class: dict[int, dict] = {}
+    totals = None  # the pvlff protocol's per-class sums, which scenes are totalled by
     if pred.semantic is not None:
         raw = semantic_of(pred.semantic, gt_semantic, n, void)
         out["miou"], out["macc"] = raw["miou"], raw["macc"]
@@ -102,7 +103,7 @@ def score(
         out["mcov"], out["mwcov"] = cov["mcov"], cov["mwcov"]
         for c, mcov in cov["per_class"].items():
             per_class.setdefault(c, {})["mcov"] = mcov
-    if pred.semantic is not None and totals is not None:
+    if totals is not None:
         out["semantic_totals"] = totals
     out["per_class"] = {classes.names[c]: per_class[c] for c in sorted(per_class)}
     return out

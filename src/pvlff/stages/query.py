@@ -90,9 +90,7 @@ def phrase_rule(relevancy_cfg: DictConfig, teacher, classes: ClassSet, features:
     if relevancy_cfg.rule == "vocabulary":
         v = relevancy_cfg.vocabulary
         prompts = prompt_set(v.source, classes, v.file, list(v.words), None, v.max).encode(teacher)
-        vocabulary, spread = prompts.embeddings, text_spread(prompts.embeddings)
-        # a prompt of no class (-1) is a meaning of its own
-        meanings = np.where(prompts.class_ids >= 0, prompts.class_ids, -1 - np.arange(len(prompts.words)))
+        vocabulary, meanings, spread = prompts.embeddings, prompts.meanings, text_spread(prompts.embeddings)
     return PhraseRule(
         negatives=negatives,
         temperature=float(relevancy_cfg.temperature),
