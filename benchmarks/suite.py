@@ -1,9 +1,10 @@
 """The scene suite: train and evaluate one config over a split of built-in rooms and write one
 table (per room, and mean ± sd over rooms and seeds), naming the split and the commit.
 
-- `draw`: write conf/suite/test.yaml from conf/suite/test_rule.yaml (done once, before any test
-  room is scored; tests/test_suite.py checks the file is the rule's draw).
-- `run --split dev|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [--reevaluate] [--eval
+- `draw --split test|dev_drawn`: write conf/suite/<split>.yaml from conf/suite/rule.yaml (done
+  once, before any of its rooms is scored; tests/test_suite.py checks each file is the rule's draw).
+  dev_drawn holds dev rooms of the test rooms' distribution, so dev and test differ only in seeds.
+- `run --split dev|dev_drawn|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [--reevaluate] [--eval
   pvlff-eval overrides, e.g. protocol=pvlff] [-- pvlff-train overrides]`: for every room,
   generate it (skipped when up to date), then `pvlff-train experiment=builtin_cpu
   evaluate_after=true` into outputs/suite/<tag>/<room>/seed<k> (teacher caches computed on
@@ -58,15 +59,15 @@ def scene_overrides(room: dict) -> list[str]:
     return [*walk("scene", room["scene"]), f"scene.name={room['name']}", f"seed={room['seed']}"]
 
 
-def draw_room(rule, base, seed: int, classes: ClassSet) -> dict:
-    """One test room of the rule (conf/suite/test_rule.yaml): the first draw whose layout places."""
+def draw_room(rule, base, name: str, seed: int, classes: ClassSet) -> dict:
+    """One room of the rule (conf/suite/rule.yaml): the first draw whose layout places."""
     rng = np.random.default_rng([rule.rule_seed, seed])
     for _ in range(rule.redraws):
         size = [round(float(rng.uniform(*rule.size[a])), 1) for a in ("x", "y", "z")]
         counts = {}
-        for name, count in base.counts.items():
-            low = 1 if name in rule.at_least_one else 0
-            counts[name] = max(low, int(count) + int(rng.integers(rule.count_delta[0], rule.count_delta[1] + 1)))
+        for thing, count in base.counts.items():
+            low = 1 if thing in rule.at_least_one else 0
+            counts[thing] = max(low, int(count) + int(rng.integers(rule.count_delta[0], rule.count_delta[1] + 1)))
         jitter = rng.uniform(-rule.light_position_jitter, rule.light_position_jitter, np.shape(base.lighting.positions))
         positions = np.clip(np.asarray(base.lighting.positions) + jitter, 0.1, 0.95).round(3).tolist()
         scale = rng.uniform(*rule.light_intensity_scale, len(base.lighting.intensities))
@@ -82,24 +83,23 @@ def draw_room(rule, base, seed: int, classes: ClassSet) -> dict:
             build_room(candidate, classes, scene_rngs(seed)[0])
         except LayoutError:
             continue
-        return {"name": rule.name, "seed": seed, "scene": scene}
-    raise LayoutError(f"test room seed {seed}: no placeable layout in {rule.redraws} draws of the rule")
+        return {"name": name, "seed": seed, "scene": scene}
+    raise LayoutError(f"{name} room seed {seed}: no placeable layout in {rule.redraws} draws of the rule")
 
 
-def draw_test_rooms() -> dict:
-    rule = OmegaConf.load(SUITE / "test_rule.yaml")
+def draw_split(split: str) -> dict:
+    rule = OmegaConf.load(SUITE / "rule.yaml")
     base = OmegaConf.load(config_dir() / "scene" / "room.yaml")
     classes = ClassSet.from_config(OmegaConf.load(config_dir() / "classes" / "panoptic21.yaml"))
-    rooms = [draw_room(rule, base, int(s), classes) for s in rule.seeds]
-    return {"split": "test", "rooms": rooms}
+    drawn = rule.splits[split]
+    return {"split": split, "rooms": [draw_room(rule, base, drawn.name, int(s), classes) for s in drawn.seeds]}
 
 
-def write_test_split() -> Path:
-    path = SUITE / "test.yaml"
-    header = (
-        "# The test rooms, drawn by conf/suite/test_rule.yaml (benchmarks/suite.py draw): report here, never tune.\n"
-    )
-    path.write_text(header + OmegaConf.to_yaml(OmegaConf.create(draw_test_rooms())))
+def write_split(split: str) -> Path:
+    path = SUITE / f"{split}.yaml"
+    use = OmegaConf.load(SUITE / "rule.yaml").splits[split].use
+    header = f"# The {split} rooms, drawn by conf/suite/rule.yaml (benchmarks/suite.py draw): {use}.\n"
+    path.write_text(header + OmegaConf.to_yaml(OmegaConf.create(draw_split(split))))
     return path
 
 
@@ -237,9 +237,11 @@ def run_split(
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    sub.add_parser("draw", help="write conf/suite/test.yaml from its rule")
+    splits = sorted(p.stem for p in SUITE.glob("*.yaml") if p.stem != "rule")
+    draw = sub.add_parser("draw", help="write a drawn split's file from the rule")
+    draw.add_argument("--split", choices=sorted(OmegaConf.load(SUITE / "rule.yaml").splits), required=True)
     run = sub.add_parser("run", help="train and evaluate over a split")
-    run.add_argument("--split", choices=["dev", "test"], required=True)
+    run.add_argument("--split", choices=splits, required=True)
     run.add_argument("--seeds", nargs="+", type=int, default=[0])
     run.add_argument("--tag", default="default")
     run.add_argument("--rooms", nargs="+", default=[], help="only these rooms of the split (e.g. room-s0)")
@@ -248,6 +250,6 @@ if __name__ == "__main__":
     run.add_argument("overrides", nargs="*", help="pvlff-train overrides (after --)")
     args = parser.parse_args()
     if args.command == "draw":
-        print(f"wrote {write_test_split()}")
+        print(f"wrote {write_split(args.split)}")
     else:
         run_split(args.split, args.seeds, args.tag, args.overrides, args.eval, args.rooms, args.reevaluate)

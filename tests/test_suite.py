@@ -1,5 +1,5 @@
-"""benchmarks/suite.py: the split files are what they say (the test rooms are the rule's draw,
-disjoint from dev), a room's settings reach the generator, and the table's means are right."""
+"""benchmarks/suite.py: the split files are what they say (the drawn rooms are the rule's draw,
+no room in two splits), a room's settings reach the generator, and the table's means are right."""
 
 from __future__ import annotations
 
@@ -21,19 +21,23 @@ def suite(monkeypatch):
     return suite
 
 
-def test_the_test_split_is_the_rules_draw_and_shares_no_room_with_dev(suite):
-    committed = OmegaConf.to_container(OmegaConf.load(suite.SUITE / "test.yaml"))
-    assert committed == suite.draw_test_rooms()  # nobody picked or edited a test room
+def test_the_drawn_splits_are_the_rules_draw_and_no_two_splits_share_a_room(suite):
+    rule = OmegaConf.load(suite.SUITE / "rule.yaml")
     dev = OmegaConf.to_container(OmegaConf.load(suite.SUITE / "dev.yaml"))
     assert dev["split"] == "dev" and [r["seed"] for r in dev["rooms"]] == [0, 1, 2]
-    assert len(committed["rooms"]) >= 5
     names = lambda split: {f"{r['name']}-s{r['seed']}" for r in split["rooms"]}  # noqa: E731
-    assert not names(dev) & names(committed)
-    rule = OmegaConf.load(suite.SUITE / "test_rule.yaml")
-    for room in committed["rooms"]:
-        x, y, z = room["scene"]["room"]["size"]
-        assert rule.size.x[0] <= x <= rule.size.x[1] and rule.size.z[0] <= z <= rule.size.z[1]
-        assert all(room["scene"]["counts"][c] >= 1 for c in rule.at_least_one)
+    seen = names(dev)
+    for split in ("test", "dev_drawn"):
+        committed = OmegaConf.to_container(OmegaConf.load(suite.SUITE / f"{split}.yaml"))
+        assert committed == suite.draw_split(split)  # nobody picked or edited a drawn room
+        assert not seen & names(committed)
+        seen |= names(committed)
+        for room in committed["rooms"]:
+            x, y, z = room["scene"]["room"]["size"]
+            assert rule.size.x[0] <= x <= rule.size.x[1] and rule.size.z[0] <= z <= rule.size.z[1]
+            assert all(room["scene"]["counts"][c] >= 1 for c in rule.at_least_one)
+    assert len(OmegaConf.load(suite.SUITE / "test.yaml").rooms) >= 5
+    assert not {int(s) for s in rule.splits.test.seeds} & {int(s) for s in rule.splits.dev_drawn.seeds}
 
 
 def test_a_rooms_settings_reach_the_generators_config(suite):

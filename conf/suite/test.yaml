@@ -1,4 +1,4 @@
-# The test rooms, drawn by conf/suite/test_rule.yaml (benchmarks/suite.py draw): report here, never tune.
+# The test rooms, drawn by conf/suite/rule.yaml (benchmarks/suite.py draw): report here, never tune.
 split: test
 rooms:
 - name: test
