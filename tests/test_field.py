@@ -13,11 +13,14 @@ def _hhe():
     return HybridHashEncoding(HashGridEncoding(4, 2, 10, 4, 32, 1e-2, "torch"), FrequencyEncoding(2))
 
 
-def _field(feature_hhe: bool, decoupling: bool, semantic_dim: int, instance_dim: int) -> PanopticField:
+def _field(
+    feature_hhe: bool, decoupling: bool, semantic_dim: int, instance_dim: int, code_dim: int | None = None
+) -> PanopticField:
     torch.manual_seed(0)
     small = {"width": 16, "hidden_layers": 1}
+    hhe_2 = _hhe() if feature_hhe else None
     return PanopticField(
-        _hhe(), _hhe() if feature_hhe else None, 15, small, small, semantic_dim, small, instance_dim, small, decoupling
+        _hhe(), hhe_2, 15, small, small, semantic_dim, code_dim, small, instance_dim, small, decoupling
     )
 
 
@@ -45,6 +48,12 @@ def test_every_table_row_builds_with_the_right_heads(feature_hhe, decoupling, se
     if instance_dim:
         assert out["instance"].shape == (10, instance_dim)
     assert (field.hhe_2 is not None) == feature_hhe
+
+
+def test_a_coded_semantic_head_outputs_its_code_width():
+    field = _field(True, True, 384, 8, code_dim=12)
+    out = field(torch.rand(5, 3), torch.nn.functional.normalize(torch.randn(5, 3), dim=-1))
+    assert field.semantic(out["semantic_in"]).shape == (5, 12) and field.semantic_dim == 384
 
 
 def test_decoupled_semantics_read_the_reconstruction_branch_and_instances_the_feature_branch():

@@ -21,6 +21,9 @@ density_mlp: {width: 128, hidden_layers: 2}
 color_mlp: {width: 128, hidden_layers: 2}
 semantic_mlp: {width: 512, hidden_layers: 2}
 instance_mlp: {width: 128, hidden_layers: 2}
+# the semantic head renders this many principal coordinates of the scene's teacher features,
+# decoded to its width (data_modules.semantic_code); null: the teacher's features themselves (published)
+semantic_code_dim: null
 semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
 background: 1.0  # white, as published
 sampling:

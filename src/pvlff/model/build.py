@@ -3,13 +3,18 @@ scene and its opened teacher caches (stages call this; a checkpoint rebuilds it 
 
 from __future__ import annotations
 
+import logging
+
 import torch
 from omegaconf import DictConfig, OmegaConf
 
 from data_modules.scene import Scene
+from data_modules.semantic_code import code_of
 from data_modules.teacher_cache import FeatureCache, MaskCache, open_teacher, teacher_roles
 from pvlff.model.bounds import SceneCube
 from pvlff.model.module import PanopticFieldModule
+
+log = logging.getLogger(__name__)
 
 
 def build_module(
@@ -18,6 +23,16 @@ def build_module(
     """The module of `cfg` (a train config) for the training views of `scene`."""
     m = cfg.model
     cube = SceneCube.of_scene(scene, scene.split["train"], m.cube_scale, m.bounds_pixel_stride)
+    code = None
+    if m.semantic_code_dim is not None and features is not None:
+        fitted = code_of(features)
+        code = torch.from_numpy(fitted.mean), torch.from_numpy(fitted.axes[: m.semantic_code_dim])
+        log.info(
+            "semantic code: %d of %d axes, %.1f%% of the teacher's variance",
+            m.semantic_code_dim,
+            features.shape[2],
+            100 * fitted.explained(m.semantic_code_dim),
+        )
     return PanopticFieldModule(
         model=OmegaConf.to_container(m, resolve=True),
         cube_centre=[float(c) for c in cube.centre],
@@ -29,6 +44,7 @@ def build_module(
         intrinsics=torch.from_numpy(scene.intrinsics),
         ray_transform=torch.from_numpy(scene.ray_transform),
         poses=torch.from_numpy(scene.poses),
+        semantic_code=code,
     )
 
 

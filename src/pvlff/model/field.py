@@ -90,6 +90,7 @@ class PanopticField(nn.Module):
         density_mlp: dict,
         color_mlp: dict,
         semantic_dim: int,
+        semantic_code_dim: int | None,
         semantic_mlp: dict,
         instance_dim: int,
         instance_mlp: dict,
@@ -107,8 +108,13 @@ class PanopticField(nn.Module):
         feature_trunk = hhe_2.out_dim if self.feature_hhe else geo_feat_dim
         self.semantic_on_trunk = self.feature_hhe and not feature_decoupling
         self.semantic_in_dim = feature_trunk if self.semantic_on_trunk else geo_feat_dim
+        # the head outputs the teacher's features, or their first semantic_code_dim principal
+        # coordinates (the module decodes them: data_modules.semantic_code)
+        if semantic_code_dim is not None and not 0 < semantic_code_dim <= semantic_dim:
+            raise ValueError(f"model.semantic_code_dim={semantic_code_dim}: must lie in 1..{semantic_dim} (or null)")
+        self.semantic_out_dim = semantic_code_dim or semantic_dim
         self.semantic = (
-            mlp(self.semantic_in_dim, semantic_mlp["width"], semantic_mlp["hidden_layers"], semantic_dim)
+            mlp(self.semantic_in_dim, semantic_mlp["width"], semantic_mlp["hidden_layers"], self.semantic_out_dim)
             if semantic_dim > 0
             else None
         )
@@ -176,6 +182,7 @@ def build_field(model: dict, cube_side: float, semantic_dim: int) -> PanopticFie
         density_mlp=model["density_mlp"],
         color_mlp=model["color_mlp"],
         semantic_dim=semantic_dim,
+        semantic_code_dim=model["semantic_code_dim"] if semantic_dim > 0 else None,
         semantic_mlp=model["semantic_mlp"],
         instance_dim=model["instance_dim"] if model["instance_feature"] else 0,
         instance_mlp=model["instance_mlp"],

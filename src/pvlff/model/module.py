@@ -33,9 +33,10 @@ class PanopticFieldModule(LightningModule):
         intrinsics: torch.Tensor | None = None,  # [3, 3]
         ray_transform: torch.Tensor | None = None,  # [3, 3], see data_modules.camera
         poses: torch.Tensor | None = None,  # [num_frames, 4, 4] camera-to-world
+        semantic_code: tuple[torch.Tensor, torch.Tensor] | None = None,  # mean [C], axes [k, C] (semantic_code_dim k)
     ):
         super().__init__()
-        self.save_hyperparameters(ignore=["intrinsics", "ray_transform", "poses"])
+        self.save_hyperparameters(ignore=["intrinsics", "ray_transform", "poses", "semantic_code"])
         if model["semantic_rendering"] not in ("per_sample", "deferred"):
             raise ValueError(f"semantic_rendering must be per_sample or deferred, got {model['semantic_rendering']!r}")
         self.cube = SceneCube(np.asarray(cube_centre, dtype=np.float64), float(cube_half))
@@ -47,6 +48,18 @@ class PanopticFieldModule(LightningModule):
         self.register_buffer("intrinsics", torch.zeros(3, 3) if intrinsics is None else intrinsics.float())
         self.register_buffer("ray_transform", torch.eye(3) if ray_transform is None else ray_transform.float())
         self.register_buffer("poses", torch.zeros(num_frames, 4, 4) if poses is None else poses.float())
+        # the semantic head renders codes: F_S = code_mean + z @ code_axes (data_modules.semantic_code)
+        self.coded = self.field.semantic is not None and model["semantic_code_dim"] is not None
+        if self.coded:
+            k = model["semantic_code_dim"]
+            mean, axes = semantic_code or (torch.zeros(semantic_dim), torch.zeros(k, semantic_dim))
+            if tuple(axes.shape) != (k, semantic_dim) or tuple(mean.shape) != (semantic_dim,):
+                raise ValueError(
+                    f"semantic code mean {tuple(mean.shape)}, axes {tuple(axes.shape)}: expected "
+                    f"[{semantic_dim}] and [{k}, {semantic_dim}]"
+                )
+            self.register_buffer("code_mean", mean.float())
+            self.register_buffer("code_axes", axes.float())
         self.sampling = from_mapping(SamplingSettings, model["sampling"], "model.sampling")
         self.loss_cfg = from_mapping(LossSettings, model["losses"], "model.losses")
         self.slow_cfg = from_mapping(SlowCenterSettings, model["slow_center"], "model.slow_center")
@@ -112,15 +125,20 @@ class PanopticFieldModule(LightningModule):
         if "semantic_in" in out:
             sem_in = out["semantic_in"].view(r, k, -1)
             if self.semantic_rendering == "per_sample":
-                result["semantic"] = composite(weights, self.field.semantic(sem_in.reshape(r * k, -1)).view(r, k, -1))
+                per_sample = self.semantic_features(self.field.semantic(sem_in.reshape(r * k, -1)))
+                result["semantic"] = composite(weights, per_sample.view(r, k, -1))
             else:  # deferred: composite the head's input, decode once per ray
-                result["semantic"] = self.field.semantic(composite(weights, sem_in))
+                result["semantic"] = self.semantic_features(self.field.semantic(composite(weights, sem_in)))
         if "instance" in out:
             # without the density gradient, the contrastive loss cannot bend the geometry (and F_G,
             # which F_S decodes) to separate the masks: F_I learns on the surfaces as they are
             inst_weights = weights if self.instance_density_gradient else weights.detach()
             result["instance"] = F.normalize(composite(inst_weights, out["instance"].view(r, k, -1)), dim=-1)
         return result
+
+    def semantic_features(self, head: torch.Tensor) -> torch.Tensor:
+        """F_S [N, C] of the semantic head's output [N, C], or of its codes [N, k] when coded."""
+        return torch.addmm(self.code_mean, head, self.code_axes) if self.coded else head
 
     def rays_of(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         return camera_rays(self.intrinsics, self.ray_transform, self.poses[batch["frame"]], batch["uv"])
@@ -154,7 +172,7 @@ class PanopticFieldModule(LightningModule):
             out = self.field.features(part, self.field.geometry(part)[1])
             piece = {}
             if "semantic_in" in out:
-                piece["semantic"] = self.field.semantic(out["semantic_in"])
+                piece["semantic"] = self.semantic_features(self.field.semantic(out["semantic_in"]))
             if "instance" in out:
                 piece["instance"] = F.normalize(out["instance"], dim=-1)
             pieces.append(piece)
