@@ -2,15 +2,17 @@
 hash encodings, MLPs, rendering (weights and compositing) and losses, forward and backward;
 the step without slow-center; samples per ray and peak RAM.
 
-Usage: .venv/bin/python benchmarks/train_step.py [hydra overrides for pvlff-train ...]
-(default: experiment=builtin_cpu on outputs/scenes/room-s0 with its precomputed teachers).
-Prints a table and writes benchmarks/results/train_step.json.
+Usage: .venv/bin/python benchmarks/train_step.py [--code-dims 16 32] [--name NAME] [hydra overrides
+for pvlff-train ...] (default: experiment=builtin_cpu on outputs/scenes/room-s0 with its
+precomputed teachers); --code-dims also times the whole step with each semantic code width
+(model.semantic_code_dim), side by side in this process. Prints a table and writes
+benchmarks/results/<NAME, default train_step>.json.
 """
 
 from __future__ import annotations
 
+import argparse
 import resource
-import sys
 import time
 
 import numpy as np
@@ -65,13 +67,17 @@ def step_builder(overrides: list[str]):
     return cfg, training_step
 
 
-def main(overrides: list[str]) -> dict:
+def main(overrides: list[str], code_dims: list[int], name: str) -> dict:
     cfg, training_step = step_builder(overrides)
     rng = np.random.default_rng(0)
     module, sampler, step = training_step(cfg, rng)
     field = module.field
     repeats = 10
     parts = {"step": timed(step, repeats)}
+    for k in code_dims:  # the same step with the semantic head rendering k codes
+        coded = cfg.copy()
+        coded.model.semantic_code_dim = k
+        parts[f"step, semantic code of {k}"] = timed(training_step(coded, rng)[2], repeats)
     # slow-center's cost: the EMA branch on the anchors, the centres, the EMA update
     no_slow = cfg.copy()
     no_slow.model.slow_center.enabled = False
@@ -104,7 +110,10 @@ def main(overrides: list[str]) -> dict:
     if field.semantic is not None:
         sem_in = torch.randn(rays, field.semantic_in_dim, requires_grad=True)
         parts["semantic head (deferred) + loss"] = timed(
-            lambda: semantic_loss(field.semantic(sem_in), torch.randn(rays, field.semantic_dim)).backward(), repeats
+            lambda: semantic_loss(
+                module.semantic_features(field.semantic(sem_in)), torch.randn(rays, field.semantic_dim)
+            ).backward(),
+            repeats,
         )
     groups = torch.randn(rays // 16, 16, 8, requires_grad=True)
     parts["contrastive loss"] = timed(lambda: contrastive_loss(groups, 0.1, True).backward(), repeats)
@@ -123,8 +132,12 @@ def main(overrides: list[str]) -> dict:
     print(f"{'part (forward + backward)':<36}{'ms':>9}")
     for k, v in parts.items():
         print(f"{k:<36}{v:>9.1f}")
-    return write_result("train_step", result)
+    return write_result(name, result)
 
 
 if __name__ == "__main__":
-    main(sys.argv[1:])
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--code-dims", nargs="*", type=int, default=[])
+    parser.add_argument("--name", default="train_step")
+    args, hydra_overrides = parser.parse_known_args()
+    main(hydra_overrides, args.code_dims, args.name)

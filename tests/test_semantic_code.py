@@ -7,11 +7,14 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import training_config
+from conftest import compose_config, trained_run, training_config
 from data_modules.semantic_code import CODE_FILE, code_of, fit_code
 from data_modules.teacher_cache import CacheError, CacheWriter, FeatureCache
 from pvlff.model.module import PanopticFieldModule
+from pvlff.stages.evaluate import evaluate
+from pvlff.stages.query import query
 from pvlff.stages.train import train
+from pvlff.stages.view import point_map
 
 
 def features_entry(path, frames: list[np.ndarray]) -> FeatureCache:
@@ -65,6 +68,21 @@ def test_a_coded_field_renders_the_teachers_width_from_its_saved_axes(small_scen
     # F_S lies on the code's affine subspace: its first 6 coordinates give it back
     back = code.decode(code.encode(semantic.numpy(), 6))
     np.testing.assert_allclose(back, semantic.numpy(), atol=1e-4)
+
+
+def test_evaluation_queries_and_the_viewer_read_a_coded_field_at_the_teachers_width(
+    small_scene_dir, cache_root, tmp_path
+):
+    run = trained_run(small_scene_dir, cache_root, tmp_path / "run", ["model.semantic_code_dim=8"])
+    metrics = evaluate(compose_config("eval", [f"run_dir={run}", f"output_dir={tmp_path / 'eval'}"]))
+    assert all(np.isfinite(metrics[k]) for k in ("miou", "miou_denoised", "pq_scene", "mcov"))
+    phrases = ["sofa", "the floor"]
+    cfg = compose_config(
+        "query", [f"run_dir={run}", f"output_dir={tmp_path / 'query'}", f"phrases=[{','.join(phrases)}]"]
+    )
+    assert set(query(cfg)["phrases"]) == set(phrases)
+    points, relevancy, _ = point_map(compose_config("view", [f"run_dir={run}", "max_points=2000"]))
+    assert points.semantic.shape == (2000, 384) and points.classes is not None and relevancy is not None
 
 
 def test_a_code_wider_than_the_teacher_is_refused(small_scene_dir, cache_root, tmp_path):
