@@ -20,7 +20,6 @@ from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from results_file import write_result
 
-from data_modules.semantic_code import code_of
 from data_modules.teacher_cache import FeatureCache, scene_fingerprint
 from pvlff.config import config_dir
 from pvlff.inference.metrics import semantic_scores
@@ -48,7 +47,7 @@ def measure(scene_name: str, teacher_name: str, dims: list[int]) -> dict:
     scene, teacher, cache, _ = teacher_entry(scene_name, teacher_name)
     names = prompt_set("classes", scene.classes, None, [], None, len(scene.classes))  # as pvlff-eval's default
     prompts = names.encode(teacher)
-    code = code_of(cache)
+    code = cache.code()
     width = cache.shape[2]
     rows = {k: {"pred": [], "same": 0} for k in [*dims, width]}
     gt, pixels = [], 0

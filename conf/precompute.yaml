@@ -10,5 +10,8 @@ defaults:
 
 task_name: precompute
 cache_root: ${paths.cache_dir}
+# the semantic teacher's entry kept as this many codes a pixel (its principal coordinates, decoded
+# on reading: data_modules.semantic_code), a k/C share of the disk; null: its features in full
+vl_cache_code_dim: null
 progress: true
 preview_frames: 4  # frames shown in each entry's preview.png

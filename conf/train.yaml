@@ -18,6 +18,9 @@ defaults:
 task_name: train
 seed: 0
 cache_root: ${paths.cache_dir}
+# the semantic teacher's entry kept as this many codes a pixel (its principal coordinates, decoded
+# on reading: data_modules.semantic_code), a k/C share of the disk; null: its features in full
+vl_cache_code_dim: null
 ckpt_path: null  # a checkpoint to resume from (same schedule and step count)
 resume: true  # a run folder that holds this run already (same settings): finished there -> skipped, interrupted -> resumed from its last.ckpt; a killed sweep started again with the same hydra.sweep.dir does what is left. false: train from scratch
 teacher_caches:  # teacher entries the run reads that cache_root lacks

@@ -106,11 +106,10 @@ class RayBatchSampler:
 
     def _teacher_at(self, frame: int, pix: np.ndarray) -> np.ndarray:
         """Nearest teacher feature [n, C] of pixels pix [n, 2] (row, col) at image resolution."""
-        feats = self.features.frame(frame)
-        h, w = self.scene.image_size
-        rows = np.minimum((pix[:, 0] + 0.5) * feats.shape[0] / h, feats.shape[0] - 1).astype(int)
-        cols = np.minimum((pix[:, 1] + 0.5) * feats.shape[1] / w, feats.shape[1] - 1).astype(int)
-        return np.asarray(feats[rows, cols], dtype=np.float32)
+        (fh, fw, _), (h, w) = self.features.shape, self.scene.image_size
+        rows = np.minimum((pix[:, 0] + 0.5) * fh / h, fh - 1).astype(int)
+        cols = np.minimum((pix[:, 1] + 0.5) * fw / w, fw - 1).astype(int)
+        return self.features.cells(frame, rows, cols)
 
     def _exclusions(self, frame: int) -> np.ndarray:
         """[M, ceil(H*W / 8)] packed bits: each mask of a frame together with every mask that

@@ -4,26 +4,28 @@ render a low-dimensional feature for the same reason: a room's features span a s
 
 Fitted once per cache entry from every frame's features (the covariance accumulated frame by
 frame in float64, so a long sequence is never held at once) and kept beside the frames as
-`<entry>/code.npz`: mean [C], axes [C, C] (rows, by decreasing variance), variance [C]. A field
+`<entry>/code.npz` (data_modules.teacher_cache.FeatureCache.code): mean [C], axes [C, C] (rows,
+by decreasing variance), variance [C]. A field
 with `model.semantic_code_dim = k` keeps the mean and the first k axes in its state dict; its
 semantic head outputs codes z [N, k] and F_S = mean + z @ axes[:k].
 """
 
 from __future__ import annotations
 
-import logging
 import zipfile
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from data_modules.atomic import atomic_file
-from data_modules.teacher_cache import CacheError, FeatureCache, entry_lock
 
 CODE_FILE = "code.npz"
 
-log = logging.getLogger(__name__)
+
+class SemanticCodeError(ValueError):
+    """A code file that cannot be read or does not fit its features."""
 
 
 @dataclass(frozen=True)
@@ -42,15 +44,14 @@ class SemanticCode:
 
     def decode(self, codes: np.ndarray) -> np.ndarray:
         """Codes [..., k] -> features [..., C]."""
-        return self.mean + codes @ self.axes[: codes.shape[-1]]
+        return self.mean + np.asarray(codes, np.float32) @ self.axes[: codes.shape[-1]]
 
 
-def fit_code(cache: FeatureCache) -> SemanticCode:
-    """The principal axes of every feature of every frame of a features entry."""
-    c = cache.shape[2]
-    total, outer, count = np.zeros(c), np.zeros((c, c)), 0
-    for i in range(len(cache)):
-        f = np.asarray(cache.frame(i), np.float64).reshape(-1, c)
+def fit_code(frames: Iterable[np.ndarray], width: int) -> SemanticCode:
+    """The principal axes of every feature of `frames` (each [..., width]), read one at a time."""
+    total, outer, count = np.zeros(width), np.zeros((width, width)), 0
+    for frame in frames:
+        f = np.asarray(frame, np.float64).reshape(-1, width)
         total += f.sum(0)
         outer += f.T @ f
         count += len(f)
@@ -63,29 +64,21 @@ def fit_code(cache: FeatureCache) -> SemanticCode:
     )
 
 
-def load_code(path: Path) -> SemanticCode:
+def save_code(path: Path, code: SemanticCode) -> None:
+    with atomic_file(path) as tmp:  # a reader never sees half a file
+        np.savez(tmp, mean=code.mean, axes=code.axes, variance=code.variance)
+
+
+def load_code(path: Path, width: int) -> SemanticCode:
+    """The code at `path`, checked to be of features of `width` channels."""
     try:
         with np.load(path) as z:
             code = SemanticCode(z["mean"], z["axes"], z["variance"])
     except (OSError, ValueError, KeyError, zipfile.BadZipFile) as e:
-        raise CacheError(f"{path}: not a semantic code file ({e}); delete it to fit it again") from None
-    c = len(code.mean)
-    if code.axes.shape != (c, c) or code.variance.shape != (c,):
-        raise CacheError(f"{path}: axes {code.axes.shape} and variance {code.variance.shape} do not fit mean [{c}]")
-    return code
-
-
-def code_of(cache: FeatureCache) -> SemanticCode:
-    """The entry's semantic code: read from `code.npz`, or fitted and written there first (one
-    process at a time, atomically: a reader never sees half a file)."""
-    path = cache.path / CODE_FILE
-    with entry_lock(cache.path):
-        if not path.is_file():
-            log.info("%s: fitting the semantic code (principal axes of %d frames)", cache.path, len(cache))
-            code = fit_code(cache)
-            with atomic_file(path) as tmp:
-                np.savez(tmp, mean=code.mean, axes=code.axes, variance=code.variance)
-    code = load_code(path)
-    if len(code.mean) != cache.shape[2]:
-        raise CacheError(f"{path}: a code of width {len(code.mean)} beside features of width {cache.shape[2]}")
+        raise SemanticCodeError(f"{path}: not a semantic code file ({e}); delete it to fit it again") from None
+    if code.mean.shape != (width,) or code.axes.shape != (width, width) or code.variance.shape != (width,):
+        raise SemanticCodeError(
+            f"{path}: mean {code.mean.shape}, axes {code.axes.shape}, variance {code.variance.shape} "
+            f"do not fit features of {width} channels"
+        )
     return code

@@ -5,6 +5,9 @@
   meta.json            kind (features | masks), teacher, settings, scene fingerprint, frames,
                        shapes; written last
   frames/<id>.npy      features: float16 [h, w, C];  masks: uint8 [M, ceil(H*W/8)] packed bits
+  code.npz             features: their semantic code (data_modules.semantic_code), fitted on demand
+  codes/<id>.npy       features stored as codes (meta stored_code_dim k): float16 [h, w, k]
+                       instead of frames/, read decoded through code.npz
 ```
 An entry is built in `<entry>.partial/`, one atomically written file per frame, and renamed
 into place once every frame is there: a folder without `.partial` is complete. An interrupted
@@ -21,6 +24,7 @@ import hashlib
 import json
 import logging
 import os
+import shutil
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
@@ -30,6 +34,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from data_modules.atomic import atomic_file
 from data_modules.scene import Scene
+from data_modules.semantic_code import CODE_FILE, SemanticCode, fit_code, load_code, save_code
 
 KINDS = ("features", "masks")
 
@@ -56,9 +61,14 @@ def entry_path(root: Path, scene_name: str, teacher: str, settings: dict, finger
     return Path(root) / scene_name / f"{teacher}-{hashlib.sha1(blob).hexdigest()[:12]}"
 
 
-def teacher_entry(cache_root: Path, scene: Scene, teacher_cfg: DictConfig, fingerprint: str) -> tuple[Path, dict]:
-    """Where a teacher's cache entry for a scene lives, and what identifies it."""
+def teacher_entry(
+    cache_root: Path, scene: Scene, teacher_cfg: DictConfig, fingerprint: str, stored_code_dim: int | None = None
+) -> tuple[Path, dict]:
+    """Where a teacher's cache entry for a scene lives, and what identifies it; `stored_code_dim`
+    k: a features entry kept as k codes a pixel (an entry of its own)."""
     settings = OmegaConf.to_container(teacher_cfg, resolve=True)
+    if stored_code_dim is not None:
+        settings = {**settings, "stored_code_dim": stored_code_dim}
     identity = {
         "teacher": teacher_cfg.name,
         "settings": settings,
@@ -75,12 +85,21 @@ def teacher_roles(cfg: DictConfig) -> list[str]:
     return ["vl", "instance"] if cfg.model.instance_feature else ["vl"]
 
 
-def open_teacher(cache_root: Path, teacher_cfg: DictConfig | None, role: str, scene: Scene, fingerprint: str):
-    """The cache entry of a teacher (`role`: vl or instance), None without a teacher, or a clear
-    error if it was never computed."""
+def open_teacher(
+    cache_root: Path,
+    teacher_cfg: DictConfig | None,
+    role: str,
+    scene: Scene,
+    fingerprint: str,
+    stored_code_dim: int | None = None,
+):
+    """The cache entry of a teacher (`role`: vl or instance; a vl entry kept as `stored_code_dim`
+    codes), None without a teacher, or a clear error if it was never computed."""
     if teacher_cfg is None:
         return None
-    path, _ = teacher_entry(Path(cache_root), scene, teacher_cfg, fingerprint)
+    path, _ = teacher_entry(
+        Path(cache_root), scene, teacher_cfg, fingerprint, stored_code_dim if role == "vl" else None
+    )
     if not path.is_dir():
         others = sorted(p.name for p in path.parent.glob(f"{teacher_cfg.name}-*")) if path.parent.is_dir() else []
         raise CacheError(
@@ -134,35 +153,44 @@ class CacheWriter:
         self.path = Path(path)
         self.partial = self.path.with_name(self.path.name + ".partial")
         self.meta = identity
-        (self.partial / "frames").mkdir(parents=True, exist_ok=True)
+        # an entry stored as codes: the teacher's frames are written to frames/ first, then encoded
+        # into codes/ (what the finished entry keeps)
+        self.stored_code_dim = identity.get("settings", {}).get("stored_code_dim")
+        self.folder = "codes" if self.stored_code_dim else "frames"
+        for folder in {"frames", self.folder}:
+            (self.partial / folder).mkdir(parents=True, exist_ok=True)
         started = self.partial / "meta.json"
         if started.is_file() and not _matches(json.loads(started.read_text()), identity):
             raise CacheError(f"{started}: an unfinished entry with other settings is in the way; delete {self.partial}")
         with atomic_file(started) as tmp:
             tmp.write_text(json.dumps(identity, indent=1))
 
-    def _frame_path(self, frame_id: str) -> Path:
-        return self.partial / "frames" / f"{frame_id}.npy"
+    def _frame_path(self, frame_id: str, folder: str) -> Path:
+        return self.partial / folder / f"{frame_id}.npy"
 
-    def missing(self) -> list[int]:
-        """Indices of frames not written yet."""
-        return [i for i, f in enumerate(self.meta["frames"]) if not self._frame_path(f).is_file()]
+    def missing(self, folder: str | None = None) -> list[int]:
+        """Indices of frames not written yet to `folder` (default: what the entry keeps)."""
+        folder = folder or self.folder
+        return [i for i, f in enumerate(self.meta["frames"]) if not self._frame_path(f, folder).is_file()]
 
-    def write(self, index: int, array: np.ndarray) -> None:
-        with atomic_file(self._frame_path(self.meta["frames"][index])) as tmp:
+    def write(self, index: int, array: np.ndarray, folder: str | None = None) -> None:
+        with atomic_file(self._frame_path(self.meta["frames"][index], folder or self.folder)) as tmp:
             np.save(tmp, array)
 
-    def read(self, index: int) -> np.ndarray:
+    def read(self, index: int, folder: str | None = None) -> np.ndarray:
         """A frame written by this or an interrupted earlier run."""
-        return np.load(self._frame_path(self.meta["frames"][index]), mmap_mode="r")
+        return np.load(self._frame_path(self.meta["frames"][index], folder or self.folder), mmap_mode="r")
 
     def finish(self, extra: dict) -> Path:
-        """Record `extra` in meta.json and move the complete entry into place."""
+        """Record `extra` in meta.json and move the complete entry into place (an entry stored as
+        codes drops the teacher's full frames after)."""
         if self.missing():
             raise CacheError(f"{self.partial}: {len(self.missing())} frames still missing")
         with atomic_file(self.partial / "meta.json") as tmp:
             tmp.write_text(json.dumps({**self.meta, **extra}, indent=1))
         os.replace(self.partial, self.path)
+        if self.folder != "frames":
+            shutil.rmtree(self.path / "frames")
         return self.path
 
 
@@ -184,6 +212,8 @@ class _Entry:
         if self.meta.get("kind") != kind:
             raise CacheError(f"{self.path}: a {self.meta.get('kind')!r} entry, expected {kind!r}")
         self.frames: list[str] = self.meta["frames"]
+        self.stored_code_dim: int | None = self.meta.get("settings", {}).get("stored_code_dim")  # features only
+        self.folder = "codes" if self.stored_code_dim else "frames"
         self._maps: dict[int, np.ndarray] = {}  # opened once: a training step reads several frames
 
     def __len__(self) -> int:
@@ -191,7 +221,7 @@ class _Entry:
 
     def _load(self, index: int) -> np.ndarray:
         if index not in self._maps:
-            path = self.path / "frames" / f"{self.frames[index]}.npy"
+            path = self.path / self.folder / f"{self.frames[index]}.npy"
             try:
                 self._maps[index] = np.load(path, mmap_mode="r")
             except (OSError, ValueError) as e:
@@ -200,22 +230,54 @@ class _Entry:
 
 
 class FeatureCache(_Entry):
-    """Read a features entry: `frame(i)` is a read-only memory map [h, w, C] float16."""
+    """Read a features entry: `frame(i)` is [h, w, C], a read-only memory map (float16) or, where
+    the entry keeps codes, the codes decoded (float32); `cells` reads some pixels' features."""
 
     def __init__(self, path: Path):
         super().__init__(path, "features")
         self.shape = tuple(self.meta["shape"])  # (h, w, C)
+        self.stored_code_dim: int | None = (
+            self.meta["settings"].get("stored_code_dim") if "settings" in self.meta else None
+        )
+        self._stored_shape = (*self.shape[:2], self.stored_code_dim or self.shape[2])
+        self._code: SemanticCode | None = None
 
-    def frame(self, index: int) -> np.ndarray:
+    def stored(self, index: int) -> np.ndarray:
+        """What the entry keeps of frame `index`: features [h, w, C] or codes [h, w, k], float16."""
         fresh = index not in self._maps
         arr = self._load(index)
-        if arr.shape != self.shape or arr.dtype != np.float16:
+        if arr.shape != self._stored_shape or arr.dtype != np.float16:
             raise CacheError(
-                f"{self.path}: frame {self.frames[index]} is {arr.dtype} {arr.shape}, expected float16 {self.shape}"
+                f"{self.path}: frame {self.frames[index]} is {arr.dtype} {arr.shape}, "
+                f"expected float16 {self._stored_shape}"
             )
         if fresh and not np.isfinite(arr).all():  # once a frame: NaN features would make every loss NaN
             raise CacheError(f"{self.path}: frame {self.frames[index]} has NaN or inf features; recompute the entry")
         return arr
+
+    def frame(self, index: int) -> np.ndarray:
+        stored = self.stored(index)
+        return self.code().decode(stored) if self.stored_code_dim else stored
+
+    def cells(self, index: int, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Features [n, C] float32 of the cells (rows [n], cols [n]) of frame `index`."""
+        stored = self.stored(index)[rows, cols]
+        return self.code().decode(stored) if self.stored_code_dim else np.asarray(stored, np.float32)
+
+    def code(self) -> SemanticCode:
+        """The entry's semantic code: read from code.npz, or fitted to every frame and written there
+        first (one process at a time)."""
+        if self._code is None:
+            path = self.path / CODE_FILE
+            if not path.is_file():
+                if self.stored_code_dim:
+                    raise CacheError(f"{path}: missing, so the entry's codes cannot be decoded; recompute the entry")
+                with entry_lock(self.path):
+                    if not path.is_file():
+                        log.info("%s: fitting the semantic code (principal axes of %d frames)", self.path, len(self))
+                        save_code(path, fit_code((self.stored(i) for i in range(len(self))), self.shape[2]))
+            self._code = load_code(path, self.shape[2])
+        return self._code
 
 
 class MaskCache(_Entry):

@@ -8,10 +8,11 @@ import pytest
 import torch
 
 from conftest import compose_config, trained_run, training_config
-from data_modules.semantic_code import CODE_FILE, code_of, fit_code
+from data_modules.semantic_code import CODE_FILE, SemanticCodeError, fit_code
 from data_modules.teacher_cache import CacheError, CacheWriter, FeatureCache
 from pvlff.model.module import PanopticFieldModule
 from pvlff.stages.evaluate import evaluate
+from pvlff.stages.precompute import precompute
 from pvlff.stages.query import query
 from pvlff.stages.train import train
 from pvlff.stages.view import point_map
@@ -34,7 +35,8 @@ def low_rank_frames(rank: int, width: int, rng) -> list[np.ndarray]:
 
 def test_the_axes_of_low_rank_features_hold_all_their_variance_and_decode_them(tmp_path):
     frames = low_rank_frames(3, 16, np.random.default_rng(0))
-    code = fit_code(features_entry(tmp_path / "t-1", frames))
+    entry = features_entry(tmp_path / "t-1", frames)
+    code = fit_code((entry.frame(i) for i in range(len(entry))), 16)
     assert code.axes.shape == (16, 16) and np.all(np.diff(code.variance) <= 1e-9)
     np.testing.assert_allclose(code.axes @ code.axes.T, np.eye(16), atol=1e-5)
     assert code.explained(3) > 0.9999 and code.explained(2) < 0.99
@@ -44,13 +46,13 @@ def test_the_axes_of_low_rank_features_hold_all_their_variance_and_decode_them(t
 
 def test_the_code_is_fitted_once_kept_beside_the_entry_and_a_broken_file_is_named(tmp_path):
     entry = features_entry(tmp_path / "t-1", low_rank_frames(2, 8, np.random.default_rng(1)))
-    first = code_of(entry)
+    first = entry.code()
     written = (entry.path / CODE_FILE).stat().st_mtime_ns
-    np.testing.assert_array_equal(code_of(entry).axes, first.axes)
+    np.testing.assert_array_equal(FeatureCache(entry.path).code().axes, first.axes)
     assert (entry.path / CODE_FILE).stat().st_mtime_ns == written  # read, not fitted again
     (entry.path / CODE_FILE).write_bytes(b"PK\x03\x04 truncated")
-    with pytest.raises(CacheError, match=f"{CODE_FILE}: not a semantic code file"):
-        code_of(entry)
+    with pytest.raises(SemanticCodeError, match=f"{CODE_FILE}: not a semantic code file"):
+        FeatureCache(entry.path).code()
 
 
 def test_a_coded_field_renders_the_teachers_width_from_its_saved_axes(small_scene_dir, cache_root, tmp_path):
@@ -58,7 +60,7 @@ def test_a_coded_field_renders_the_teachers_width_from_its_saved_axes(small_scen
     train(cfg)
     module = PanopticFieldModule.load_from_checkpoint(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu")
     teacher = FeatureCache(next(p for p in cache_root.glob("*/realistic_lseg-*") if p.is_dir()))
-    code = code_of(teacher)
+    code = teacher.code()
     assert module.field.semantic[-1].out_features == 6
     torch.testing.assert_close(module.code_axes, torch.from_numpy(code.axes[:6]), rtol=0, atol=0)
     torch.testing.assert_close(module.code_mean, torch.from_numpy(code.mean), rtol=0, atol=0)
@@ -92,3 +94,65 @@ def test_a_code_wider_than_the_teacher_is_refused(small_scene_dir, cache_root, t
                 small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=1", "model.semantic_code_dim=9999"]
             )
         )
+
+
+def test_an_entry_stored_as_codes_holds_the_codes_of_the_full_entry_at_a_share_of_the_disk(
+    small_scene_dir, cache_root, tmp_path, small_scene
+):
+    def cfg(root, extra=()):
+        args = [f"data.reader.path={small_scene_dir}", f"cache_root={root}", "progress=false", "~teacher/instance"]
+        return compose_config("precompute", [*args, *extra])
+
+    full = FeatureCache(precompute(cfg(cache_root))["vl"])
+    coded = FeatureCache(precompute(cfg(tmp_path, ["vl_cache_code_dim=16"]))["vl"])
+    assert coded.path.name != full.path.name and coded.stored_code_dim == 16 and coded.shape == full.shape
+    assert not (coded.path / "frames").exists() and (coded.path / CODE_FILE).is_file()
+    size = lambda entry, folder: sum(p.stat().st_size for p in (entry.path / folder).glob("*.npy"))  # noqa: E731
+    assert size(coded, "codes") < 16 / 384 * size(full, "frames") * 1.5  # the .npy headers aside
+    code = full.code()  # fitted to the same frames: the same axes
+    np.testing.assert_allclose(coded.code().axes[:16], code.axes[:16], atol=1e-5)
+    for i in (0, small_scene.num_frames - 1):
+        expected = code.decode(code.encode(full.frame(i), 16))
+        np.testing.assert_allclose(coded.frame(i), expected, atol=2e-2)
+        rows, cols = np.array([0, 3]), np.array([1, 2])
+        np.testing.assert_allclose(coded.cells(i, rows, cols), coded.frame(i)[rows, cols], atol=1e-6)
+
+
+def test_encoding_an_entry_resumes_after_a_kill_without_running_the_teacher_again(
+    small_scene_dir, tmp_path, monkeypatch
+):
+    import data_modules.teacher_cache as teacher_cache
+
+    cfg = compose_config(
+        "precompute",
+        [f"data.reader.path={small_scene_dir}", f"cache_root={tmp_path}", "progress=false", "~teacher/instance",
+         "vl_cache_code_dim=8"],
+    )  # fmt: skip
+    real_write, written = teacher_cache.CacheWriter.write, []
+
+    def dies_in_the_codes(self, index, array, folder=None):
+        if (folder or self.folder) == "codes" and len(written) == 2:
+            raise KeyboardInterrupt
+        written.append(folder or self.folder) if (folder or self.folder) == "codes" else None
+        real_write(self, index, array, folder)
+
+    monkeypatch.setattr(teacher_cache.CacheWriter, "write", dies_in_the_codes)
+    with pytest.raises(KeyboardInterrupt):
+        precompute(cfg)
+    partial = next(tmp_path.glob("*/*.partial"))
+    assert len(list((partial / "codes").glob("*.npy"))) == 2 and (partial / CODE_FILE).is_file()
+    with pytest.raises(CacheError, match="unfinished"):
+        FeatureCache(partial.with_name(partial.name.removesuffix(".partial")))
+    monkeypatch.setattr(teacher_cache.CacheWriter, "write", real_write)
+    from pvlff.teachers.realistic_lseg import RealisticLSeg
+
+    monkeypatch.setattr(RealisticLSeg, "__call__", lambda *a: pytest.fail("the teacher ran again"))
+    entry = FeatureCache(precompute(cfg)["vl"])
+    assert entry.stored_code_dim == 8 and entry.frame(0).shape == entry.shape
+
+
+def test_training_reads_an_entry_stored_as_codes(small_scene_dir, tmp_path):
+    extra = [f"cache_root={tmp_path / 'cache'}", "vl_cache_code_dim=12", "trainer.max_steps=5"]
+    cfg = training_config(small_scene_dir, tmp_path / "cache", tmp_path / "run", extra)
+    assert train(cfg)["steps"] == 5  # the entry computed on demand, as codes
+    assert list((tmp_path / "cache").glob("*/realistic_lseg-*/codes"))

@@ -9,7 +9,6 @@ import torch
 from omegaconf import DictConfig, OmegaConf
 
 from data_modules.scene import Scene
-from data_modules.semantic_code import code_of
 from data_modules.teacher_cache import FeatureCache, MaskCache, open_teacher, teacher_roles
 from pvlff.model.bounds import SceneCube
 from pvlff.model.module import PanopticFieldModule
@@ -25,7 +24,7 @@ def build_module(
     cube = SceneCube.of_scene(scene, scene.split["train"], m.cube_scale, m.bounds_pixel_stride)
     code = None
     if m.semantic_code_dim is not None and features is not None:
-        fitted = code_of(features)
+        fitted = features.code()
         code = torch.from_numpy(fitted.mean), torch.from_numpy(fitted.axes[: m.semantic_code_dim])
         log.info(
             "semantic code: %d of %d axes, %.1f%% of the teacher's variance",
@@ -52,7 +51,10 @@ def open_teachers(cfg: DictConfig, scene: Scene, fingerprint: str) -> tuple[Feat
     """The cache entries a train config reads: the semantic teacher's features and the mask
     teacher's masks (None where there is no such teacher, or the run reads none)."""
     opened = {
-        role: open_teacher(cfg.cache_root, cfg.teacher.get(role), role, scene, fingerprint)
+        # run configs saved before the option existed read full-width entries
+        role: open_teacher(
+            cfg.cache_root, cfg.teacher.get(role), role, scene, fingerprint, cfg.get("vl_cache_code_dim")
+        )
         for role in teacher_roles(cfg)
     }
     return opened["vl"], opened.get("instance")

@@ -182,7 +182,7 @@ def build_field(model: dict, cube_side: float, semantic_dim: int) -> PanopticFie
         density_mlp=model["density_mlp"],
         color_mlp=model["color_mlp"],
         semantic_dim=semantic_dim,
-        semantic_code_dim=model["semantic_code_dim"] if semantic_dim > 0 else None,
+        semantic_code_dim=model.get("semantic_code_dim") if semantic_dim > 0 else None,  # none in older checkpoints
         semantic_mlp=model["semantic_mlp"],
         instance_dim=model["instance_dim"] if model["instance_feature"] else 0,
         instance_mlp=model["instance_mlp"],

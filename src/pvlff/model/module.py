@@ -49,9 +49,10 @@ class PanopticFieldModule(LightningModule):
         self.register_buffer("ray_transform", torch.eye(3) if ray_transform is None else ray_transform.float())
         self.register_buffer("poses", torch.zeros(num_frames, 4, 4) if poses is None else poses.float())
         # the semantic head renders codes: F_S = code_mean + z @ code_axes (data_modules.semantic_code)
-        self.coded = self.field.semantic is not None and model["semantic_code_dim"] is not None
+        code_dim = model.get("semantic_code_dim")  # checkpoints written before codes have none
+        self.coded = self.field.semantic is not None and code_dim is not None
         if self.coded:
-            k = model["semantic_code_dim"]
+            k = code_dim
             mean, axes = semantic_code or (torch.zeros(semantic_dim), torch.zeros(k, semantic_dim))
             if tuple(axes.shape) != (k, semantic_dim) or tuple(mean.shape) != (semantic_dim,):
                 raise ValueError(
