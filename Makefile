@@ -2,6 +2,7 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
+CORE_STAMP := $(VENV)/.installed-core
 STAMP := $(VENV)/.installed
 TORCH ?= torch==2.13.0
 EXTRAS ?= dev,tensorboard,wandb,joblib,slurm,viewer
@@ -14,15 +15,22 @@ REAL_TORCH ?= torch==2.14.1 torchvision==0.29.1
 # users); a new upstream release cannot change what `make` installs. `make lock` rewrites them.
 LOCK ?= requirements/lock.txt
 REAL_LOCK ?= requirements/lock-real.txt
+# Build the compiled hash grid once, for hash_backend=auto|cpp and its parity test (auto falls
+# back to torch without it); later processes load it from torch's extension cache.
+KERNEL := $(BIN)/python -c "from pvlff.model.native import hash_grid_kernels as k; k()" || echo "no compiled hash grid: the torch path will run"
 
 .PHONY: install demo table3 suite test test-fast test-real-backends lock gpu-check
 
-$(STAMP): pyproject.toml $(LOCK)
+# What the demo needs (torch and pvlff's own dependencies); `make test` adds the extras.
+$(CORE_STAMP): pyproject.toml $(LOCK)
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) $(TORCH)
+	$(BIN)/python -m pip install --quiet -c $(LOCK) -e .
+	touch $(CORE_STAMP)
+
+$(STAMP): $(CORE_STAMP)
 	$(BIN)/python -m pip install --quiet -c $(LOCK) -e '.[$(EXTRAS)]'
-	@# build the compiled hash grid once here, for hash_backend=auto|cpp and its parity test (auto falls back to torch without it)
-	$(BIN)/python -c "from pvlff.model.native import hash_grid_kernels as k; k()" || echo "no compiled hash grid: the torch path will run"
+	$(KERNEL)
 	touch $(STAMP)
 
 $(REAL_STAMP): pyproject.toml $(REAL_LOCK)
@@ -39,9 +47,10 @@ lock: $(STAMP) $(REAL_STAMP)
 install: $(STAMP)
 
 # The main job on the built-in scene: generate, precompute, train, evaluate (prints the table).
-demo: $(STAMP)
-	$(BIN)/pvlff-generate
-	$(BIN)/pvlff-precompute
+demo: $(CORE_STAMP)
+	@# the hash grid compiles while the room is generated and its teachers run (neither uses it)
+	{ $(KERNEL); } & kernel=$$!; \
+	$(BIN)/pvlff-generate && $(BIN)/pvlff-precompute; made=$$?; wait $$kernel; exit $$made
 	$(BIN)/pvlff-train experiment=builtin_cpu evaluate_after=true  # the held-out scores from the evaluation's renders
 
 # The paper's Table III on the built-in scene: its seven rows at the full builtin_cpu budget, 3
