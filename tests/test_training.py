@@ -429,7 +429,7 @@ def test_evaluate_after_takes_the_held_out_scores_from_the_evaluations_renders(
 
     rendered = {"psnr": 31.25, "depth_l1": 0.0125, "views": 4}  # as pvlff-eval's renders score
     monkeypatch.setattr(
-        stage, "evaluate_run", lambda run, overrides: {"settings": {"views": views}, "reconstruction": rendered}
+        stage, "evaluate_run", lambda run, cfg: {"settings": {"views": views}, "reconstruction": rendered}
     )
     calls = []
     monkeypatch.setattr(stage, "held_out_scores", lambda *args: calls.append(args) or {**rendered, "psnr": 12.5})
@@ -439,3 +439,14 @@ def test_evaluate_after_takes_the_held_out_scores_from_the_evaluations_renders(
     # of the test views, the evaluation's renders are the held-out ones: no second pass over them
     assert saved["psnr"] == (31.25 if views == "test" else 12.5) and len(calls) == (views == "train")
     assert saved["steps"] == 3 and scores["eval"]["reconstruction"] == rendered
+
+
+def test_evaluate_afters_settings_are_composed_before_training_so_a_wrong_one_costs_no_steps(
+    small_scene_dir, cache_root, tmp_path
+):
+    from hydra.errors import ConfigCompositionException
+
+    extra = ["trainer.max_steps=3", "evaluate_after=true", "eval_overrides=['no_such_setting=1']"]
+    with pytest.raises(ConfigCompositionException, match="no_such_setting"):
+        train(training_config(small_scene_dir, cache_root, tmp_path, extra))
+    assert not (tmp_path / "checkpoints").exists()

@@ -64,15 +64,20 @@ def run_settings(cfg: DictConfig) -> dict:
     return settings
 
 
-def evaluate_run(run: Path, overrides: list[str]) -> dict:
-    """pvlff-eval of a finished run, written into <run>/eval/ (the run's config is saved first
-    where Hydra did not, as when train() is called from Python)."""
+def eval_config(run: Path, overrides: list[str]) -> DictConfig:
+    """The pvlff-eval config of evaluate_after for `run`, composed when training starts: the
+    evaluation runs with the settings (and conf/ files) of that moment, as the code it runs is."""
+    return compose_stage("eval", [f"run_dir={run}", f"output_dir={run / 'eval'}", *overrides])
+
+
+def evaluate_run(run: Path, cfg: DictConfig) -> dict:
+    """pvlff-eval (`cfg` of eval_config) of a finished run, written into <run>/eval/."""
     from pvlff.stages.evaluate import evaluate
 
     saved = run / ".hydra" / "config.yaml"
     if not saved.is_file():
         raise FileNotFoundError(f"{saved}: evaluate_after needs the run's saved config (run pvlff-train)")
-    return evaluate(compose_stage("eval", [f"run_dir={run}", f"output_dir={run / 'eval'}", *overrides]))
+    return evaluate(cfg)
 
 
 def trainer_plugins() -> list:
@@ -111,6 +116,8 @@ def train(cfg: DictConfig) -> dict:
     done, ckpt_path, resumed_step = previous_run(cfg)
     if done is not None:
         return done
+    root = Path(cfg.trainer.default_root_dir)
+    evaluation_cfg = eval_config(root, list(cfg.eval_overrides)) if cfg.evaluate_after else None
     L.seed_everything(cfg.seed, workers=True)
     scene: Scene = instantiate(cfg.data.reader)
     if not scene.depth.any():
@@ -146,7 +153,7 @@ def train(cfg: DictConfig) -> dict:
     if not trainer.is_global_zero:  # the first DDP rank scores and writes
         return {}
     out = Path(trainer.default_root_dir) / "metrics.json"
-    evaluation = evaluate_run(out.parent, list(cfg.eval_overrides)) if cfg.evaluate_after else None
+    evaluation = evaluate_run(out.parent, evaluation_cfg) if evaluation_cfg is not None else None
     if evaluation is not None and evaluation["settings"]["views"] == "test":
         # pvlff-eval rendered the held-out views of the last checkpoint as held_out_scores would
         # (the same samples, bit for bit): its PSNR and depth error are theirs, without a second pass
