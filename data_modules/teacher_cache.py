@@ -1,7 +1,8 @@
 """The on-disk cache of 2D teacher outputs, one entry per (scene, teacher, settings).
 
 ```
-<cache root>/<scene name>/<teacher name>-<key>/     key = hash of settings and scene fingerprint
+<cache root>/<scene name>/<teacher name>-<key>/     key = hash of settings (weight files by
+                                                    content) and scene fingerprint
   meta.json            kind (features | masks), teacher, settings, scene fingerprint, frames,
                        shapes; written last
   frames/<id>.npy      features: float16 [h, w, C];  masks: uint8 [M, ceil(H*W/8)] packed bits
@@ -33,6 +34,7 @@ import numpy as np
 from omegaconf import DictConfig, OmegaConf
 
 from data_modules.atomic import atomic_file
+from data_modules.file_identity import by_content
 from data_modules.scene import Scene
 from data_modules.semantic_code import CODE_FILE, SemanticCode, fit_code, load_code, save_code
 
@@ -64,9 +66,10 @@ def entry_path(root: Path, scene_name: str, teacher: str, settings: dict, finger
 def teacher_entry(
     cache_root: Path, scene: Scene, teacher_cfg: DictConfig, fingerprint: str, stored_code_dim: int | None = None
 ) -> tuple[Path, dict]:
-    """Where a teacher's cache entry for a scene lives, and what identifies it; `stored_code_dim`
-    k: a features entry kept as k codes a pixel (an entry of its own)."""
-    settings = OmegaConf.to_container(teacher_cfg, resolve=True)
+    """Where a teacher's cache entry for a scene lives, and what identifies it: the teacher's
+    settings with its weight files by content (data_modules.file_identity), the scene's
+    fingerprint; `stored_code_dim` k: a features entry kept as k codes a pixel (an entry of its own)."""
+    settings = by_content(OmegaConf.to_container(teacher_cfg, resolve=True), Path(cache_root))
     if stored_code_dim is not None:
         settings = {**settings, "stored_code_dim": stored_code_dim}
     identity = {

@@ -211,3 +211,31 @@ def test_a_second_job_that_needs_the_same_entry_waits_and_reuses_it(small_scene_
     seg = instantiate(compose_config("precompute", ["teacher/instance=multiscale"]).teacher.instance)
     for i in (0, small_scene.num_frames - 1):
         np.testing.assert_array_equal(masks.frame(i), seg(small_scene.frame(i)))
+
+
+def test_a_weight_file_keys_the_entry_by_its_content_remembered_by_size_and_time(small_scene, tmp_path, monkeypatch):
+    from omegaconf import OmegaConf
+
+    import data_modules.file_identity as file_identity
+    from data_modules.teacher_cache import teacher_entry
+
+    weights = tmp_path / "models" / "sam_vit_b.pth"
+    weights.parent.mkdir()
+    weights.write_bytes(b"weights one")
+
+    def key(path: Path) -> str:
+        cfg = OmegaConf.create({"name": "sam", "checkpoint": str(path), "encoder": {"depth": 12}})
+        return teacher_entry(tmp_path / "cache", small_scene, cfg, "fp")[0].name
+
+    first = key(weights)
+    read = []
+    digest = file_identity._digest
+    monkeypatch.setattr(file_identity, "_digest", lambda p: read.append(p) or digest(p))
+    assert key(weights) == first and not read  # remembered: the file is not read again
+    moved = weights.rename(tmp_path / "elsewhere.pth")
+    assert key(moved) == first and len(read) == 1  # moved: read once (a new path), the same entry
+    other = tmp_path / "other.pth"
+    other.write_bytes(b"weights two")
+    assert key(other) != first
+    moved.write_bytes(b"weights one, retrained")  # replaced in place: a new entry
+    assert key(moved) != first
