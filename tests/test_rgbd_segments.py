@@ -7,6 +7,7 @@ import dataclasses
 
 import numpy as np
 import pytest
+from hydra.errors import InstantiationException
 from test_teachers import _teacher
 
 from pvlff.teachers.rgbd_segments import UnionFind, borders, surface_normals
@@ -75,3 +76,21 @@ def test_the_rgbd_teacher_needs_no_labels_and_nests_parts_in_objects(small_scene
     assert inside.any()  # nested: some mask lies wholly inside a larger one
     with pytest.raises(ValueError, match="has no depth: the RGB-D segmenter needs it"):
         teacher.prepare(dataclasses.replace(unlabelled, depth=np.zeros_like(unlabelled.depth)))
+
+
+def test_the_stages_chosen_are_the_stages_given():
+    labels, points, depth = _bent_surface(1.0)
+    normals = surface_normals(points, np.ones(depth.shape, bool), np.zeros(3))
+    region = [labels == r for r in range(3)]
+
+    def masks(stages):
+        return _teacher("instance", "rgbd", [f"teacher.instance.stages=[{','.join(stages)}]"])._merged(
+            labels, points, normals, depth
+        )
+
+    every = masks(["superpixels", "parts", "objects"])
+    assert [m for m in every if any(np.array_equal(m, r) for r in region)]  # the superpixels themselves
+    objects = masks(["objects"])
+    assert all(np.array_equal(m, region[0] | region[1] | region[2]) for m in objects) and len(objects) == 1
+    with pytest.raises(InstantiationException, match=r"stages: \['pixels'\]; choose from"):
+        masks(["pixels"])

@@ -13,3 +13,4 @@ object_angle: 100.0  # degrees: convex junctions up to this join a part to its o
 convex_tolerance: 0.05  # how far below zero LCCP's convexity may fall and still count as convex
 min_area: 20  # pixels; smaller masks are dropped
 max_iou: 0.8  # a mask this similar to a kept one is dropped
+stages: [superpixels, parts, objects]  # which merging stages give masks (each scale's superpixels, smooth surfaces, objects)

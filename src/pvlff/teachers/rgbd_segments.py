@@ -94,6 +94,9 @@ class UnionFind:
         return np.array([self.find(i) for i in range(len(self.parent))])
 
 
+STAGES = ("superpixels", "parts", "objects")  # the masks of each merging stage, fine to coarse
+
+
 class RgbdSegmenter(InstanceTeacher):
     def __init__(
         self,
@@ -108,7 +111,12 @@ class RgbdSegmenter(InstanceTeacher):
         convex_tolerance: float,
         min_area: int,
         max_iou: float,
+        stages: list[str],
     ):
+        unknown = sorted(set(stages) - set(STAGES))
+        if unknown or not stages:
+            raise ValueError(f"teacher.instance.stages: {unknown or 'none given'}; choose from {list(STAGES)}")
+        self.stages = set(stages)
         self.name, self.scales, self.sigma, self.min_size = name, sorted(scales, reverse=True), sigma, min_size
         self.depth_step, self.depth_regions = depth_step, depth_regions
         self.part_angle, self.object_angle = part_angle, object_angle
@@ -149,13 +157,14 @@ class RgbdSegmenter(InstanceTeacher):
         towards = centre[i] - centre[j]
         towards /= np.maximum(np.linalg.norm(towards, axis=1, keepdims=True), 1e-12)
         convex = ((normal[i] - normal[j]) * towards).sum(1) > -self.convex_tolerance
-        masks = [regions == r for r in np.unique(regions)]
+        masks = [regions == r for r in np.unique(regions)] if "superpixels" in self.stages else []
         forest = UnionFind(regions.max() + 1)
         flat = angle < self.part_angle
-        for limit, allowed in ((self.part_angle, flat), (self.object_angle, convex | flat)):
+        for stage, limit, allowed in (("parts", self.part_angle, flat), ("objects", self.object_angle, convex | flat)):
             joined = continuous & (angle < limit) & allowed  # [E] bool: a mask over the pairs
             for a, b in pairs[joined]:
                 forest.union(int(a), int(b))
-            merged = forest.labels()[regions]
-            masks.extend(merged == m for m in np.unique(merged))
+            if stage in self.stages:
+                merged = forest.labels()[regions]
+                masks.extend(merged == m for m in np.unique(merged))
         return masks
