@@ -2,11 +2,11 @@
 hash encodings, MLPs, rendering (weights and compositing) and losses, forward and backward;
 the step without slow-center; samples per ray and peak RAM.
 
-Usage: .venv/bin/python benchmarks/train_step.py [--code-dims 16 32] [--name NAME] [hydra overrides
-for pvlff-train ...] (default: experiment=builtin_cpu on outputs/scenes/room-s0 with its
-precomputed teachers); --code-dims also times the whole step with each semantic code width
-(model.semantic_code_dim), side by side in this process. Prints a table and writes
-benchmarks/results/<NAME, default train_step>.json.
+Usage: .venv/bin/python benchmarks/train_step.py [--variants "model.semantic_code_dim=32" ...]
+[--name NAME] [hydra overrides for pvlff-train ...] (default: experiment=builtin_cpu on
+outputs/scenes/room-s0 with its precomputed teachers); each variant (dotted settings, space
+separated) also times the whole step with those settings, side by side in this process,
+interleaved over a few rounds. Prints a table and writes benchmarks/results/<NAME, default train_step>.json.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
+from omegaconf import OmegaConf
 from results_file import write_result
 
 from data_modules.ray_batches import RayBatchSampler, RaySettings
@@ -67,17 +68,22 @@ def step_builder(overrides: list[str]):
     return cfg, training_step
 
 
-def main(overrides: list[str], code_dims: list[int], name: str) -> dict:
+def main(overrides: list[str], variants: list[str], name: str) -> dict:
     cfg, training_step = step_builder(overrides)
     rng = np.random.default_rng(0)
     module, sampler, step = training_step(cfg, rng)
     field = module.field
     repeats = 10
     parts = {"step": timed(step, repeats)}
-    for k in code_dims:  # the same step with the semantic head rendering k codes
-        coded = cfg.copy()
-        coded.model.semantic_code_dim = k
-        parts[f"step, semantic code of {k}"] = timed(training_step(coded, rng)[2], repeats)
+    if variants:  # the step with each variant's settings, interleaved with the plain one (the median of 3 rounds)
+        steps = {"step": step}
+        for v in variants:
+            steps[f"step, {v}"] = training_step(OmegaConf.merge(cfg, OmegaConf.from_dotlist(v.split())), rng)[2]
+        rounds = {k: [] for k in steps}
+        for _ in range(3):
+            for k, fn in steps.items():
+                rounds[k].append(timed(fn, repeats))
+        parts |= {k: float(np.median(v)) for k, v in rounds.items()}
     # slow-center's cost: the EMA branch on the anchors, the centres, the EMA update
     no_slow = cfg.copy()
     no_slow.model.slow_center.enabled = False
@@ -137,7 +143,7 @@ def main(overrides: list[str], code_dims: list[int], name: str) -> dict:
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--code-dims", nargs="*", type=int, default=[])
+    parser.add_argument("--variants", nargs="*", default=[], help='e.g. "model.semantic_code_dim=32"')
     parser.add_argument("--name", default="train_step")
     args, hydra_overrides = parser.parse_known_args()
-    main(hydra_overrides, args.code_dims, args.name)
+    main(hydra_overrides, args.variants, args.name)
