@@ -13,12 +13,8 @@ from pathlib import Path
 
 from data_modules.atomic import atomic_file
 
-FILE_KEYS = (
-    "checkpoint",
-    "text_checkpoint",
-    "model_path",
-    "path",
-)  # teacher settings that name weight or feature files
+# the teacher settings that name weight or feature files
+FILE_KEYS = ("checkpoint", "text_checkpoint", "model_path", "path")
 MEMO = ".file_hashes.json"
 CHUNK = 1 << 20
 

@@ -82,6 +82,11 @@ def teacher_entry(
     return entry_path(cache_root, scene.name, teacher_cfg.name, settings, fingerprint), identity
 
 
+def stored_code_dim(meta: dict) -> int | None:
+    """k where an entry's identity (or meta.json) says it keeps k codes a pixel, else None."""
+    return meta.get("settings", {}).get("stored_code_dim")
+
+
 def teacher_roles(cfg: DictConfig) -> list[str]:
     """The teacher roles a train config reads: the semantic teacher (vl) and, where the field has
     an instance head, the mask teacher (instance)."""
@@ -158,7 +163,7 @@ class CacheWriter:
         self.meta = identity
         # an entry stored as codes: the teacher's frames are written to frames/ first, then encoded
         # into codes/ (what the finished entry keeps)
-        self.stored_code_dim = identity.get("settings", {}).get("stored_code_dim")
+        self.stored_code_dim = stored_code_dim(identity)
         self.folder = "codes" if self.stored_code_dim else "frames"
         for folder in {"frames", self.folder}:
             (self.partial / folder).mkdir(parents=True, exist_ok=True)
@@ -215,7 +220,7 @@ class _Entry:
         if self.meta.get("kind") != kind:
             raise CacheError(f"{self.path}: a {self.meta.get('kind')!r} entry, expected {kind!r}")
         self.frames: list[str] = self.meta["frames"]
-        self.stored_code_dim: int | None = self.meta.get("settings", {}).get("stored_code_dim")  # features only
+        self.stored_code_dim = stored_code_dim(self.meta)  # features only
         self.folder = "codes" if self.stored_code_dim else "frames"
         self._maps: dict[int, np.ndarray] = {}  # opened once: a training step reads several frames
 
@@ -239,9 +244,6 @@ class FeatureCache(_Entry):
     def __init__(self, path: Path):
         super().__init__(path, "features")
         self.shape = tuple(self.meta["shape"])  # (h, w, C)
-        self.stored_code_dim: int | None = (
-            self.meta["settings"].get("stored_code_dim") if "settings" in self.meta else None
-        )
         self._stored_shape = (*self.shape[:2], self.stored_code_dim or self.shape[2])
         self._code: SemanticCode | None = None
 

@@ -156,3 +156,14 @@ def test_training_reads_an_entry_stored_as_codes(small_scene_dir, tmp_path):
     cfg = training_config(small_scene_dir, tmp_path / "cache", tmp_path / "run", extra)
     assert train(cfg)["steps"] == 5  # the entry computed on demand, as codes
     assert list((tmp_path / "cache").glob("*/realistic_lseg-*/codes"))
+
+
+def test_a_stored_code_wider_than_the_teacher_is_refused_before_the_teacher_runs(small_scene_dir, tmp_path):
+    cfg = compose_config(
+        "precompute",
+        [f"data.reader.path={small_scene_dir}", f"cache_root={tmp_path}", "progress=false", "~teacher/instance",
+         "vl_cache_code_dim=9999"],
+    )  # fmt: skip
+    with pytest.raises(ValueError, match="vl_cache_code_dim=9999: must lie in 1..384"):
+        precompute(cfg)
+    assert not list(tmp_path.glob("*/*.partial/frames/*.npy"))  # no frame computed for nothing

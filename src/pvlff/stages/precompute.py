@@ -78,6 +78,9 @@ def _fill_entry(
             scene.num_frames,
         )
     teacher = instantiate(teacher_cfg)
+    k = writer.stored_code_dim
+    if k is not None and not 0 < k <= teacher.dim:  # before the teacher runs, not after every frame
+        raise ValueError(f"vl_cache_code_dim={k}: must lie in 1..{teacher.dim}, the teacher's width (or null)")
     teacher.prepare(scene)
     start = time.perf_counter()
     for i in tqdm(todo, desc=f"{teacher.name} ({kind})", unit="frame", disable=not progress):
@@ -113,8 +116,6 @@ def _encode(writer, num_frames: int, width: int) -> None:
     if not code_path.is_file():
         save_code(code_path, fit_code((writer.read(i, "frames") for i in range(num_frames)), width))
     code, k = load_code(code_path, width), writer.stored_code_dim
-    if not 0 < k <= width:
-        raise ValueError(f"vl_cache_code_dim={k}: must lie in 1..{width}, the teacher's width (or null)")
     for i in writer.missing():
         writer.write(i, code.encode(writer.read(i, "frames"), k).astype(np.float16))
     log.info("%s: stored as %d codes a pixel (%.1f%% of the variance)", writer.path.name, k, 100 * code.explained(k))
