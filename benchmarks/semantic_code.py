@@ -31,7 +31,7 @@ from pvlff.inference.teacher_baseline import nearest_cells
 from pvlff.stages.precompute import run_teacher
 
 
-def teacher_entry(scene_name: str, teacher: str):
+def opened_entry(scene_name: str, teacher: str):
     """The scene, its VL teacher and that teacher's features entry (computed if missing)."""
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("precompute", [f"data.scene={scene_name}", f"teacher/vl={teacher}", "progress=false"])
@@ -77,7 +77,7 @@ def autoencoder_codec(cache, k: int, steps: int, seed: int):
 
 
 def measure(scene_name: str, teacher_name: str, dims: list[int], ae_dims: list[int], ae_steps: int) -> dict:
-    scene, teacher, cache, _ = teacher_entry(scene_name, teacher_name)
+    scene, teacher, cache, _ = opened_entry(scene_name, teacher_name)
     names = prompt_set("classes", scene.classes, None, [], None, len(scene.classes))  # as pvlff-eval's default
     prompts = names.encode(teacher)
     code = cache.code()

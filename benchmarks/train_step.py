@@ -74,16 +74,15 @@ def main(overrides: list[str], variants: list[str], name: str) -> dict:
     module, sampler, step = training_step(cfg, rng)
     field = module.field
     repeats = 10
-    parts = {"step": timed(step, repeats)}
-    if variants:  # the step with each variant's settings, interleaved with the plain one (the median of 3 rounds)
-        steps = {"step": step}
-        for v in variants:
-            steps[f"step, {v}"] = training_step(OmegaConf.merge(cfg, OmegaConf.from_dotlist(v.split())), rng)[2]
-        rounds = {k: [] for k in steps}
-        for _ in range(3):
-            for k, fn in steps.items():
-                rounds[k].append(timed(fn, repeats))
-        parts |= {k: float(np.median(v)) for k, v in rounds.items()}
+    # the step, and with each variant's settings interleaved with it (the median of 3 rounds)
+    steps = {"step": step}
+    for v in variants:
+        steps[f"step, {v}"] = training_step(OmegaConf.merge(cfg, OmegaConf.from_dotlist(v.split())), rng)[2]
+    rounds = {k: [] for k in steps}
+    for _ in range(3 if variants else 1):
+        for k, fn in steps.items():
+            rounds[k].append(timed(fn, repeats))
+    parts = {k: float(np.median(v)) for k, v in rounds.items()}
     # slow-center's cost: the EMA branch on the anchors, the centres, the EMA update
     no_slow = cfg.copy()
     no_slow.model.slow_center.enabled = False
