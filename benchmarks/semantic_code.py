@@ -23,6 +23,7 @@ from hydra.utils import instantiate
 from results_file import write_result
 from torch import nn
 
+from data_modules.frame_store import open_scene
 from data_modules.teacher_cache import FeatureCache, scene_fingerprint
 from pvlff.config import config_dir
 from pvlff.inference.metrics import semantic_scores
@@ -35,7 +36,7 @@ def opened_entry(scene_name: str, teacher: str):
     """The scene, its VL teacher and that teacher's features entry (computed if missing)."""
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("precompute", [f"data.scene={scene_name}", f"teacher/vl={teacher}", "progress=false"])
-    scene = instantiate(cfg.data.reader)
+    scene = open_scene(cfg.data.reader, cfg.data.frames)
     path = run_teacher("features", cfg.teacher.vl, scene, scene_fingerprint(scene), Path(cfg.cache_root), False, 4)
     return scene, instantiate(cfg.teacher.vl), FeatureCache(path), cfg
 

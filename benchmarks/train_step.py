@@ -18,10 +18,10 @@ import time
 import numpy as np
 import torch
 from hydra import compose, initialize_config_dir
-from hydra.utils import instantiate
 from omegaconf import OmegaConf
 from results_file import write_result
 
+from data_modules.frame_store import open_scene
 from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.teacher_cache import scene_fingerprint
 from pvlff.config import config_dir
@@ -44,7 +44,7 @@ def step_builder(overrides: list[str]):
     module after its warm-up, its ray sampler and one whole training step (a closure over `rng`)."""
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose(config_name="train", overrides=["experiment=builtin_cpu", *overrides])
-    scene = instantiate(cfg.data.reader)
+    scene = open_scene(cfg.data.reader, cfg.data.frames)
     fp = scene_fingerprint(scene)
     features, masks = open_teachers(cfg, scene, fp)
 

@@ -30,7 +30,7 @@ from data_modules.atomic import atomic_directory
 from data_modules.camera import PINHOLE
 from data_modules.classes import ClassSet
 from data_modules.ply import PlyError, read_ply_vertices, write_ply
-from data_modules.readers.frames import check_rigid, need, read_image, read_json
+from data_modules.readers.frames import check_rigid, need, read_image, read_json, stack_consumed
 from data_modules.scene import LabelledPoints, Scene, SceneFormatError
 
 FORMAT, VERSION = "pvlff-scene", 1
@@ -195,16 +195,16 @@ def read_scene(path: Path) -> Scene:
         return Scene(
             name=str(manifest["name"]),
             frame_ids=tuple(frames),
-            rgb=np.stack(rgb),
-            depth=np.stack(depth),
+            rgb=stack_consumed(rgb, np.uint8),
+            depth=stack_consumed(depth, np.float32),
             intrinsics=np.asarray(manifest["intrinsics"], dtype=np.float64),
             poses=np.stack(poses),
             split=split,
             # scenes written before cameras had a ray transform are all pinhole
             ray_transform=np.asarray(manifest.get("ray_transform", PINHOLE), dtype=np.float64),
             classes=classes,
-            semantic=np.stack(semantic).astype(np.int32) if labelled else None,
-            instance=np.stack(instance).astype(np.int32) if labelled else None,
+            semantic=stack_consumed(semantic, np.int32) if labelled else None,
+            instance=stack_consumed(instance, np.int32) if labelled else None,
             points=read_labelled_points(directory / manifest["points"], classes) if manifest["points"] else None,
             metadata=manifest.get("metadata", {}),
         )

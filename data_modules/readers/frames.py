@@ -83,6 +83,15 @@ def scale_intrinsics(K: np.ndarray, from_size: tuple[int, int], to_size: tuple[i
     return out  # a ray transform stays as it is (data_modules.camera)
 
 
+def stack_consumed(items: list[np.ndarray], dtype) -> np.ndarray:
+    """`np.stack(items).astype(dtype)`, letting go of each item once copied, so that a room's
+    frames are held once while they are stacked, not twice."""
+    out = np.empty((len(items), *items[0].shape), dtype)
+    for i in range(len(items)):
+        out[i], items[i] = items[i], None
+    return out
+
+
 def every_kth_split(num_frames: int, k: int) -> dict[str, np.ndarray]:
     """Frames 0, k, 2k, ... are held out for testing, the rest train (the benchmark protocol)."""
     idx = np.arange(num_frames)
@@ -111,7 +120,7 @@ def assemble_scene(
     labelled = all("semantic" in f for f in frames)
     if not labelled and any("semantic" in f for f in frames):
         raise SceneFormatError(f"{name}: some frames have labels and others do not")
-    stack = lambda key, dtype: np.stack([f[key] for f in frames]).astype(dtype)  # noqa: E731
+    stack = lambda key, dtype: stack_consumed([f.pop(key) for f in frames], dtype)  # noqa: E731
     return Scene(
         name=name,
         frame_ids=tuple(f["id"] for f in frames),

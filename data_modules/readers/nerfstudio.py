@@ -51,6 +51,7 @@ from data_modules.readers.frames import (
     resize_colour,
     resize_nearest,
     scale_intrinsics,
+    stack_consumed,
 )
 from data_modules.scene import Scene, SceneFormatError
 
@@ -255,7 +256,7 @@ def read_nerfstudio(
     if twice:
         raise SceneFormatError(f"{json_path}: two frames share a file name ({twice[0]})")
     split = own.get("split") if frame_stride == 1 and own.get("split") else every_kth_split(len(frames), test_every)
-    stack = lambda key, dtype: np.stack([fr[key] for fr in frames]).astype(dtype)  # noqa: E731
+    stack = lambda key, dtype: stack_consumed([fr.pop(key) for fr in frames], dtype)  # noqa: E731
     points = read_labelled_points(root / own["points"], target) if labelled and own.get("points") else None
     sparse = _sparse_points(root / meta["ply_file_path"], unit) if meta.get("ply_file_path") else None
     try:

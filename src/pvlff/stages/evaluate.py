@@ -17,6 +17,7 @@ from tqdm import tqdm
 
 from data_modules.atomic import atomic_file
 from data_modules.classes import ClassSet
+from data_modules.frame_store import open_scene
 from data_modules.label_colors import class_colors, instance_colors
 from data_modules.ply import write_ply
 from data_modules.scene import Scene
@@ -69,7 +70,7 @@ def load_field(run: Path, checkpoint: str) -> tuple[DictConfig, Scene, PanopticF
     ckpt_path = Path(checkpoint) if Path(checkpoint).is_absolute() else run / "checkpoints" / checkpoint
     if not ckpt_path.is_file():
         raise FileNotFoundError(f"{ckpt_path}: no such checkpoint")
-    scene: Scene = instantiate(train_cfg.data.reader)
+    scene: Scene = open_scene(train_cfg.data.reader, train_cfg.data.get("frames"))  # null in runs older than the store
     fingerprint = scene_fingerprint(scene)
     try:
         # tensors and plain values only: a checkpoint from elsewhere cannot run code when loaded

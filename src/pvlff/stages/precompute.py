@@ -13,6 +13,7 @@ from omegaconf import DictConfig
 from tqdm import tqdm
 
 from data_modules.atomic import atomic_file
+from data_modules.frame_store import open_scene
 from data_modules.scene import Scene
 from data_modules.semantic_code import CODE_FILE, fit_code, load_code, save_code
 from data_modules.teacher_cache import (
@@ -130,7 +131,7 @@ def _unpacked(kind: str, stored: np.ndarray, scene: Scene) -> np.ndarray:
 def precompute(cfg: DictConfig) -> dict[str, Path]:
     """Run every configured teacher (`teacher.vl`, `teacher.instance`) over the scene of
     `cfg.data`; returns the cache entry of each."""
-    scene = instantiate(cfg.data.reader)
+    scene = open_scene(cfg.data.reader, cfg.data.frames)
     fingerprint = scene_fingerprint(scene)
     entries = {}
     for role, kind in ROLES.items():

@@ -17,6 +17,7 @@ from lightning.pytorch.plugins.environments import SLURMEnvironment
 from omegaconf import DictConfig, OmegaConf
 
 from data_modules.atomic import atomic_file
+from data_modules.frame_store import open_scene
 from data_modules.ray_batches import RayBatchSampler, RayDataModule, RaySettings
 from data_modules.scene import Scene
 from data_modules.teacher_cache import scene_fingerprint
@@ -119,7 +120,7 @@ def train(cfg: DictConfig) -> dict:
     root = Path(cfg.trainer.default_root_dir)
     evaluation_cfg = eval_config(root, list(cfg.eval_overrides)) if cfg.evaluate_after else None
     L.seed_everything(cfg.seed, workers=True)
-    scene: Scene = instantiate(cfg.data.reader)
+    scene: Scene = open_scene(cfg.data.reader, cfg.data.frames)
     if not scene.depth.any():
         log.warning("scene %s has no depth: the depth loss is off, the geometry comes from colour alone", scene.name)
     fingerprint = scene_fingerprint(scene)
