@@ -18,7 +18,8 @@ from results_file import write_result
 
 from pvlff.inference.clustering import fit_clusters
 from pvlff.inference.prompts import prompt_set
-from pvlff.stages.evaluate import load_field, resolve_run
+from pvlff.runs import run_folder
+from pvlff.stages.evaluate import load_field
 
 
 def segment_view(module, frame: int, size: tuple[int, int], chunk: int, prompts, clusters) -> float:
@@ -58,7 +59,7 @@ def view_seconds(train_cfg, scene, module) -> dict[str, float]:
 
 
 def main(run_dir: str) -> dict:
-    run = resolve_run(run_dir, Path("outputs/train/runs"))
+    run = run_folder(run_dir, Path("outputs/train"))
     train_cfg, scene, module, _ = load_field(run, "last.ckpt")
     rows = view_seconds(train_cfg, scene, module)
     rng = np.random.default_rng(0)

@@ -25,7 +25,8 @@ from results_file import write_result
 from torch.profiler import ProfilerActivity, profile
 from train_step import step_builder
 
-from pvlff.stages.evaluate import load_field, resolve_run
+from pvlff.runs import run_folder
+from pvlff.stages.evaluate import load_field
 
 MATMULS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
 SQUARES = (512, 1024, 2048)  # square products at which BLAS reaches its best rate
@@ -72,7 +73,7 @@ def main(run_dir: str, overrides: list[str]) -> dict:
     cfg, training_step = step_builder(overrides)
     step = training_step(cfg, np.random.default_rng(0))[2]
     rows = {"training step": {**profiled(step, REPEATS), "target_ms": 60.0}}
-    train_cfg, scene, module, _ = load_field(resolve_run(run_dir, Path("outputs/train/runs")), "last.ckpt")
+    train_cfg, scene, module, _ = load_field(run_folder(run_dir, Path("outputs/train")), "last.ckpt")
     frame, prompts, clusters = view_segmenters(train_cfg, scene, module)
     h, w = scene.image_size
     with torch.no_grad():

@@ -7,7 +7,7 @@ defaults:
 
 task_name: eval
 run_dir: latest  # a pvlff-train run folder, one of its checkpoints (.ckpt), or latest: the newest run
-train_runs: ${paths.output_root}/train/runs
+train_dir: ${paths.output_root}/train  # where run_dir=latest looks (runs/* and multiruns/*/*: the run whose training started last)
 checkpoint: last.ckpt  # in <run_dir>/checkpoints, or an absolute path (unused when run_dir is a .ckpt)
 output_dir: ${hydra:runtime.output_dir}
 views: test  # test (held out, the default) or train (the views the published code evaluated)

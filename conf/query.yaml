@@ -9,7 +9,7 @@ defaults:
 
 task_name: query
 run_dir: latest  # a pvlff-train run folder, one of its checkpoints (.ckpt), or latest: the newest run
-train_runs: ${paths.output_root}/train/runs
+train_dir: ${paths.output_root}/train  # where run_dir=latest looks (runs/* and multiruns/*/*: the run whose training started last)
 checkpoint: last.ckpt  # in <run_dir>/checkpoints, or an absolute path (unused when run_dir is a .ckpt)
 output_dir: ${hydra:runtime.output_dir}
 phrases: ???  # what to look for, e.g. phrases='[sofa,"the rug"]'

@@ -39,7 +39,7 @@ def test_a_large_room_is_stored_once_and_read_memory_mapped(scene_copy, tmp_path
     first = open_scene(_reader(scene_copy), _store(tmp_path, 0))
     assert len(_stores(tmp_path)) == 1
     for name in ("rgb", "depth", "poses", "semantic", "instance"):
-        assert isinstance(getattr(first, name), np.memmap), name
+        assert isinstance(getattr(first, name), np.memmap) == (name != "poses"), name  # poses: small, in memory
         np.testing.assert_array_equal(getattr(first, name), getattr(direct, name))
     for name in ("xyz", "rgb", "semantic", "instance"):
         np.testing.assert_array_equal(getattr(first.points, name), getattr(direct.points, name))
@@ -105,7 +105,6 @@ def test_a_broken_store_array_is_named(scene_copy, tmp_path):
 
 def test_training_on_a_memory_mapped_room_gives_the_same_weights(small_scene_dir, cache_root, tmp_path):
     from conftest import assert_same_weights, training_config
-
     from pvlff.stages.train import train
 
     for name, min_mb in (("in_memory", 1024), ("mapped", 0)):

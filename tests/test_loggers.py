@@ -9,7 +9,8 @@ from lightning.pytorch.loggers import WandbLogger
 from omegaconf import open_dict
 
 from conftest import compose_config
-from pvlff.config import RUN_ID_FILE, instantiate_group
+from pvlff.config import instantiate_group
+from pvlff.runs import RUN_ID_FILE
 from pvlff.training.loggers import ResumableCSVLogger, ResumableTensorBoardLogger
 
 

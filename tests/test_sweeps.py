@@ -16,10 +16,18 @@ from pathlib import Path
 
 import pytest
 
-from conftest import TINY, assert_same_weights, training_config
+from conftest import TINY, assert_same_weights, compose_config, training_config
 from data_modules.atomic import atomic_file
-from pvlff.config import RESUMED_SWEEP, SWEPT_KEYS
-from pvlff.stages.resume import in_place_args, last_checkpoint
+from pvlff.cli import train_dir_of
+from pvlff.runs import (
+    RESUMED_SWEEP,
+    RUN_ID_FILE,
+    SWEPT_KEYS,
+    claim_folder,
+    in_place_args,
+    last_checkpoint,
+    run_folder,
+)
 from pvlff.stages.train import train
 
 ROWS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ablation").glob("*.yaml"))
@@ -207,22 +215,50 @@ def test_resume_of_a_folder_becomes_that_runs_own_command_there(tmp_path, monkey
     for name in (RESUMED_SWEEP, SWEPT_KEYS):  # set here, so that what in_place_args sets is undone after
         monkeypatch.setenv(name, "")
         monkeypatch.delenv(name)
-    assert in_place_args(["resume=false", "seed=3"]) == ["resume=false", "seed=3"]
+    assert in_place_args(["resume=false", "seed=3"], train_dir_of) == ["resume=false", "seed=3"]
     job = tmp_path / "sweep" / "4"
     (job / ".hydra").mkdir(parents=True)
     (job / ".hydra" / "overrides.yaml").write_text("- ablation=5_dino_teacher\n- seed=2\n")
     with pytest.raises(FileNotFoundError, match=rf"resume={job}: {job} is not a pvlff-train run folder"):
-        in_place_args([f"resume={job}"])
+        in_place_args([f"resume={job}"], train_dir_of)
     (job / "run_settings.json").write_text("{}")
     with pytest.raises(ValueError, match="continues one run: drop -m"):
-        in_place_args(["-m", f"resume={job}"])
+        in_place_args(["-m", f"resume={job}"], train_dir_of)
     (job.parent / "multirun.yaml").write_text("hydra:\n  overrides:\n    task: [ablation=glob(*), seed=2]\n")
-    args = in_place_args([f"resume={job}", "logger=[csv,wandb]"])
+    args = in_place_args([f"resume={job}", "logger=[csv,wandb]"], train_dir_of)
     assert args[:3] == ["ablation=5_dino_teacher", "seed=2", "logger=[csv,wandb]"]
     assert args[3:] == [f"hydra.run.dir={job}", "hydra.output_subdir=null", "resume=true"]
     assert os.environ[RESUMED_SWEEP] == str(job.parent) and os.environ[SWEPT_KEYS] == "ablation"
-    with pytest.raises(FileNotFoundError, match="resume=latest: no pvlff-train run under"):
-        in_place_args(["resume=latest", f"paths.output_root={tmp_path / 'empty'}"])
+    with pytest.raises(FileNotFoundError, match=rf"latest: no pvlff-train run under {tmp_path / 'empty' / 'train'}"):
+        in_place_args(["resume=latest", f"paths.output_root={tmp_path / 'empty'}"], train_dir_of)
+
+
+def test_every_commands_latest_is_the_run_whose_training_started_last(tmp_path):
+    def run_folder_at(folder: Path, start_s: int) -> Path:
+        claim_folder(folder, {"seed": start_s}, replace=True)
+        (folder / ".hydra").mkdir()
+        (folder / ".hydra" / "config.yaml").write_text("{}")
+        (folder / ".hydra" / "overrides.yaml").write_text(f"- seed={start_s}\n")
+        os.utime(folder / RUN_ID_FILE, (start_s, start_s))
+        return folder
+
+    train = tmp_path / "train"
+    single = run_folder_at(train / "runs" / "2026-12-18_10-00-00", 100)
+    run_folder_at(train / "multiruns" / "2026-12-18_09-00-00" / "0", 200)
+    job = run_folder_at(train / "multiruns" / "2026-12-18_09-00-00" / "1", 300)  # a later start, an earlier name
+    run_folder_at(train / "runs" / "2026-12-18_11-00-00" / "not_a_run", 400).joinpath(RUN_ID_FILE).unlink()
+    claim_folder(single, {"seed": 100}, replace=False)  # resumed: it keeps its start
+
+    def latest_of(command: str) -> Path:
+        if command == "train":
+            args = in_place_args(["resume=latest", f"paths.output_root={tmp_path}"], train_dir_of)
+            return Path(next(a for a in args if a.startswith("hydra.run.dir=")).split("=", 1)[1])
+        cfg = compose_config(command, [f"paths.output_root={tmp_path}"])
+        return run_folder(cfg.run_dir, Path(cfg.train_dir))
+
+    assert {command: latest_of(command) for command in ("train", "eval", "query", "view")} == dict.fromkeys(
+        ("train", "eval", "query", "view"), job.resolve()
+    )
 
 
 def test_an_interrupted_run_resumes_from_its_last_whole_checkpoint_not_a_write_a_kill_cut_short(tmp_path):

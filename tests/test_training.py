@@ -450,3 +450,24 @@ def test_evaluate_afters_settings_are_composed_before_training_so_a_wrong_one_co
     with pytest.raises(ConfigCompositionException, match="no_such_setting"):
         train(training_config(small_scene_dir, cache_root, tmp_path, extra))
     assert not (tmp_path / "checkpoints").exists()
+
+
+def test_views_take_the_colour_of_the_samples_that_weigh_and_training_of_every_sample(run):
+    from pvlff.stages.evaluate import load_field
+
+    _, scene, module, _ = load_field(run, "last.ckpt")
+    uv = torch.rand(200, 2, generator=torch.Generator().manual_seed(0)) * torch.tensor(scene.image_size[::-1])
+    rays = module.rays_of({"frame": torch.zeros(200, dtype=torch.long), "uv": uv})
+
+    def render(floor, grad=False):
+        module.sampling = dataclasses.replace(module.sampling, render_colour_min_weight=floor)
+        with torch.set_grad_enabled(grad):
+            return {k: v.detach() for k, v in module.render_rays(*rays).items()}
+
+    every, floored, coarse = render(None), render(1e-4), render(0.2)
+    samples = int(every["samples_per_ray"])
+    assert (every["rgb"] - floored["rgb"]).abs().max() <= samples * 1e-4  # what the skipped samples could add
+    assert not torch.equal(every["rgb"], coarse["rgb"])  # the floor is applied
+    for key in ("depth", "semantic", "instance"):
+        assert torch.equal(every[key], floored[key]), key
+    assert torch.equal(render(0.2, grad=True)["rgb"], render(None, grad=True)["rgb"])  # training: every sample

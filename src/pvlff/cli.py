@@ -13,17 +13,14 @@ from hydra.core.hydra_config import HydraConfig
 from hydra.types import RunMode
 from omegaconf import DictConfig
 
-from pvlff.config import SWEPT_KEYS, config_dir, override_keys
+from pvlff.config import compose_stage, config_dir
+from pvlff.runs import announce_sweep, in_place_args
 
 log = logging.getLogger(__name__)
 
 
 def _run(config_name: str, stage) -> None:
-    args = sys.argv[1:]
-    if "-m" in args or "--multirun" in args:  # the jobs, wherever a launcher runs them, learn what the sweep varies
-        os.environ[SWEPT_KEYS] = ",".join(
-            override_keys([a for a in args if "=" in a and not a.startswith("-")], swept_only=True)
-        )
+    announce_sweep(sys.argv[1:])
 
     @hydra.main(config_path=str(config_dir()), config_name=config_name, version_base="1.3")
     def main(cfg: DictConfig) -> None:
@@ -58,11 +55,10 @@ def precompute() -> None:
 
 def train() -> None:
     """pvlff-train: fit the panoptic feature field to a scene."""
-    from pvlff.stages.resume import in_place_args
     from pvlff.stages.train import train as stage
 
     try:
-        sys.argv[1:] = in_place_args(sys.argv[1:])
+        sys.argv[1:] = in_place_args(sys.argv[1:], train_dir_of)
     except (FileNotFoundError, ValueError) as err:  # before Hydra, which would print them as it prints its own
         sys.exit(f"pvlff-train: {err}")
     # wandb's service of a parent Python process (a notebook, a driver script, a test runner) is
@@ -70,6 +66,12 @@ def train() -> None:
     # run resumed in place could not take it back. This process starts its own.
     os.environ.pop("WANDB_SERVICE", None)
     _run("train", stage)
+
+
+def train_dir_of(overrides: list[str]) -> Path:
+    """Where pvlff-train with `overrides` puts its runs."""
+    cfg = compose_stage("train", [o for o in overrides if not o.startswith("hydra.")])
+    return Path(cfg.paths.output_root) / "train"
 
 
 def evaluate() -> None:

@@ -140,11 +140,9 @@ class PanopticField(nn.Module):
         trunk = self.hhe_2(x) if self.feature_hhe else self.geometry(x)[1]
         return self.instance(trunk)
 
-    def reconstruction(self, x: torch.Tensor, dirs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
-        """Density [N], colour [N, 3] and F_G [N, G] at normalised points x [N, 3] seen along unit
-        directions dirs [N, 3]."""
-        sigma, geo = self.geometry(x)
-        return sigma, torch.sigmoid(self.color(torch.cat([spherical_harmonics(dirs), geo], -1))), geo
+    def colour(self, dirs: torch.Tensor, geo: torch.Tensor) -> torch.Tensor:
+        """Colour [N, 3] seen along unit directions dirs [N, 3] at points of F_G geo [N, G]."""
+        return torch.sigmoid(self.color(torch.cat([spherical_harmonics(dirs), geo], -1)))
 
     def features(self, x: torch.Tensor, geo: torch.Tensor) -> dict[str, torch.Tensor]:
         """The feature heads at normalised points x [N, 3] with their F_G [N, G]: semantic_in
@@ -160,8 +158,8 @@ class PanopticField(nn.Module):
 
     def forward(self, x: torch.Tensor, dirs: torch.Tensor) -> dict[str, torch.Tensor]:
         """Every output at every point: sigma, rgb, and the feature heads' (see `features`)."""
-        sigma, rgb, geo = self.reconstruction(x, dirs)
-        return {"sigma": sigma, "rgb": rgb, **self.features(x, geo)}
+        sigma, geo = self.geometry(x)
+        return {"sigma": sigma, "rgb": self.colour(dirs, geo), **self.features(x, geo)}
 
 
 def hybrid_hash_encoding(settings: dict, cube_side: float) -> HybridHashEncoding:

@@ -61,7 +61,9 @@ class PanopticFieldModule(LightningModule):
                 )
             self.register_buffer("code_mean", mean.float())
             self.register_buffer("code_axes", axes.float())
-        self.sampling = from_mapping(SamplingSettings, model["sampling"], "model.sampling")
+        # checkpoints older than the colour floor rendered the colour at every sample
+        sampling = {"render_colour_min_weight": None, **model["sampling"]}
+        self.sampling = from_mapping(SamplingSettings, sampling, "model.sampling")
         self.loss_cfg = from_mapping(LossSettings, model["losses"], "model.losses")
         self.slow_cfg = from_mapping(SlowCenterSettings, model["slow_center"], "model.slow_center")
         self.semantic_rendering, self.background = model["semantic_rendering"], model["background"]
@@ -103,8 +105,9 @@ class PanopticFieldModule(LightningModule):
         r, s = t.shape
         points = self.cube.to_unit(origins[:, None] + t[..., None] * dirs[:, None])  # [R, S, 3]
         unit_dirs = F.normalize(dirs, dim=-1)[:, None].expand(r, s, 3).reshape(-1, 3)
-        sigma, rgb, geo = self.field.reconstruction(points.reshape(-1, 3), unit_dirs)
+        sigma, geo = self.field.geometry(points.reshape(-1, 3))
         weights = render_weights(sigma.view(r, s), edges, dirs.norm(dim=-1))
+        rgb = self._colour(unit_dirs, geo, weights.reshape(-1))
         opacity = weights.sum(-1)
         result = {
             "rgb": composite(weights, rgb.view(r, s, 3)) + (1 - opacity[:, None]) * self.background,
@@ -136,6 +139,18 @@ class PanopticFieldModule(LightningModule):
             inst_weights = weights if self.instance_density_gradient else weights.detach()
             result["instance"] = F.normalize(composite(inst_weights, out["instance"].view(r, k, -1)), dim=-1)
         return result
+
+    def _colour(self, dirs: torch.Tensor, geo: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """Colour [N, 3] of samples seen along dirs [N, 3] with F_G [N, G] and weights [N]: without
+        gradients (whole views), only at samples weighing at least render_colour_min_weight (black
+        elsewhere: what they would add to a ray is below that weight times the samples)."""
+        floor = self.sampling.render_colour_min_weight
+        if torch.is_grad_enabled() or floor is None:
+            return self.field.colour(dirs, geo)
+        keep = (weights >= floor).nonzero().squeeze(1)
+        rgb = geo.new_zeros(len(geo), 3)
+        rgb[keep] = self.field.colour(dirs[keep], geo[keep])
+        return rgb
 
     def semantic_features(self, head: torch.Tensor) -> torch.Tensor:
         """F_S [N, C] of the semantic head's output [N, C], or of its codes [N, k] when coded."""

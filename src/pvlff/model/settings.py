@@ -29,6 +29,7 @@ class SamplingSettings:
     uniform_samples: int
     render_importance_samples: int  # rendering whole views
     render_uniform_samples: int
+    render_colour_min_weight: float | None  # whole views: the colour head only at samples weighing this much
     feature_samples: int | None  # the feature heads' samples per ray (highest weight); None: all
 
     def importance(self, training: bool) -> tuple[int, int]:

@@ -30,6 +30,7 @@ from pvlff.inference.scoring import score
 from pvlff.inference.teacher_baseline import teacher_prediction
 from pvlff.model.build import open_teachers
 from pvlff.model.module import PanopticFieldModule
+from pvlff.runs import run_folder
 from pvlff.viz.evaluation import write_panels
 from pvlff.viz.features import pca_basis, pca_rgb
 from pvlff.viz.metrics_table import metrics_table, per_class_table, reconstruction_line
@@ -39,22 +40,6 @@ log = logging.getLogger(__name__)
 
 class CheckpointError(ValueError):
     """A checkpoint that does not belong to the run's scene or configuration."""
-
-
-def resolve_run(run_dir: str, train_runs: Path) -> Path:
-    """A pvlff-train run folder; "latest" is the newest one under `train_runs`, and a checkpoint
-    file stands for the run it was written in."""
-    if run_dir.endswith(".ckpt"):
-        return resolve_run(str(Path(run_dir).resolve().parents[1]), train_runs)
-    if run_dir == "latest":
-        runs = sorted(p for p in train_runs.glob("*") if (p / ".hydra" / "config.yaml").is_file())
-        if not runs:
-            raise FileNotFoundError(f"run_dir=latest: no pvlff-train run under {train_runs}")
-        return runs[-1]
-    path = Path(run_dir)
-    if not (path / ".hydra" / "config.yaml").is_file():
-        raise FileNotFoundError(f"{path}: not a pvlff-train run folder (no .hydra/config.yaml)")
-    return path
 
 
 def train_overrides(run: Path) -> list[str] | None:
@@ -86,7 +71,7 @@ def load_field(run: Path, checkpoint: str) -> tuple[DictConfig, Scene, PanopticF
 
 def open_run(cfg: DictConfig) -> tuple[Path, DictConfig, Scene, PanopticFieldModule, dict]:
     """The run of `cfg.run_dir` (a folder, a .ckpt or latest) and `load_field` of its checkpoint."""
-    run = resolve_run(cfg.run_dir, Path(cfg.train_runs))
+    run = run_folder(cfg.run_dir, Path(cfg.train_dir))
     checkpoint = str(Path(cfg.run_dir).resolve()) if cfg.run_dir.endswith(".ckpt") else cfg.checkpoint
     return (run, *load_field(run, checkpoint))
 

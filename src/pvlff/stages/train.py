@@ -9,7 +9,6 @@ import os
 from pathlib import Path
 
 import lightning as L
-import torch
 from hydra.utils import instantiate
 from lightning.pytorch.accelerators import CPUAccelerator
 from lightning.pytorch.loggers import WandbLogger
@@ -25,8 +24,8 @@ from pvlff.config import compose_stage, instantiate_group
 from pvlff.inference.reconstruction import reconstruction_scores
 from pvlff.model.build import build_module, open_teachers
 from pvlff.model.module import PanopticFieldModule
+from pvlff.runs import previous_run
 from pvlff.stages.precompute import compute_missing_teachers
-from pvlff.stages.resume import claim_folder, finished_scores, last_checkpoint
 from pvlff.training.checkpoint_io import AtomicCheckpointIO
 from pvlff.training.progress import StepProgressBar
 from pvlff.viz.metrics_table import reconstruction_line
@@ -89,32 +88,11 @@ def trainer_plugins() -> list:
     return [AtomicCheckpointIO()]
 
 
-def previous_run(cfg: DictConfig) -> tuple[dict | None, str | None, int | None]:
-    """What the run folder holds of this run already (with `resume`): its scores where it finished
-    there (else None), the checkpoint to train from (`ckpt_path`, or an interrupted run's) and,
-    where the run resumes in its folder, the step it resumes from (the loggers continue there)."""
-    root = Path(cfg.trainer.default_root_dir)
-    settings = {**run_settings(cfg), "evaluate_after": cfg.evaluate_after, "eval": list(cfg.eval_overrides)}
-    claim_folder(root, settings, replace=not cfg.resume)
-    if not cfg.resume:
-        return None, cfg.ckpt_path, None
-    done = finished_scores(root, cfg.evaluate_after)
-    if done is not None:
-        log.info("%s: this run finished here already; skipped (resume=false trains it again)", root)
-        return done, None, None
-    checkpoint = cfg.callbacks.get("checkpoint")
-    found = last_checkpoint(Path(checkpoint.dirpath)) if checkpoint is not None and cfg.ckpt_path is None else None
-    if found is None:
-        return None, cfg.ckpt_path, None
-    step = int(torch.load(found, map_location="cpu", weights_only=True, mmap=True)["global_step"])
-    log.info("%s: resuming the interrupted run from %s (step %d)", root, found, step)
-    return None, str(found), step
-
-
 def train(cfg: DictConfig) -> dict:
     """Fit the field of `cfg` and return its held-out scores (also written to metrics.json; empty on
     DDP ranks other than the first)."""
-    done, ckpt_path, resumed_step = previous_run(cfg)
+    settings = {**run_settings(cfg), "evaluate_after": cfg.evaluate_after, "eval": list(cfg.eval_overrides)}
+    done, ckpt_path, resumed_step = previous_run(cfg, settings)
     if done is not None:
         return done
     root = Path(cfg.trainer.default_root_dir)
