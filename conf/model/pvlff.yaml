@@ -22,8 +22,11 @@ color_mlp: {width: 128, hidden_layers: 2}
 semantic_mlp: {width: 512, hidden_layers: 2}
 instance_mlp: {width: 128, hidden_layers: 2}
 # the semantic head renders this many principal coordinates of the scene's teacher features,
-# decoded to its width (data_modules.semantic_code); null: the teacher's features themselves (published)
-semantic_code_dim: null
+# decoded to its width (data_modules.semantic_code); null: the teacher's features themselves
+# (published). 32 chosen on the six dev rooms: the published head's quality within a room's
+# spread (PQ^scene 55.7 against 56.1, mIoU 64.0 against 63.5, mCov 66.1 against 64.9), a step
+# 12% shorter (benchmarks/RESULTS.md)
+semantic_code_dim: 32
 semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
 background: 1.0  # white, as published
 sampling:

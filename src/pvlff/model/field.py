@@ -110,8 +110,11 @@ class PanopticField(nn.Module):
         self.semantic_in_dim = feature_trunk if self.semantic_on_trunk else geo_feat_dim
         # the head outputs the teacher's features, or their first semantic_code_dim principal
         # coordinates (the module decodes them: data_modules.semantic_code)
-        if semantic_code_dim is not None and not 0 < semantic_code_dim <= semantic_dim:
-            raise ValueError(f"model.semantic_code_dim={semantic_code_dim}: must lie in 1..{semantic_dim} (or null)")
+        if semantic_dim and semantic_code_dim is not None and not 0 < semantic_code_dim <= semantic_dim:
+            raise ValueError(
+                f"model.semantic_code_dim={semantic_code_dim}: must lie in 1..{semantic_dim}, the teacher's "
+                "width, or be null (the teacher's features themselves)"
+            )
         self.semantic_out_dim = semantic_code_dim or semantic_dim
         self.semantic = (
             mlp(self.semantic_in_dim, semantic_mlp["width"], semantic_mlp["hidden_layers"], self.semantic_out_dim)
