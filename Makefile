@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 CORE_STAMP := $(VENV)/.installed-core
 STAMP := $(VENV)/.installed
 TORCH ?= torch==2.13.0
-EXTRAS ?= dev,tensorboard,wandb,joblib,slurm,viewer
+EXTRAS ?= dev,tensorboard,wandb,joblib,slurm,viewer,docs
 # The real teachers (SAM, OpenCLIP, DINO) need torchvision, which does not import beside the
 # CPU torch 2.13.0 wheel; their tests run in a second environment on torch 2.14.1.
 REAL_VENV ?= .venv-real
@@ -19,7 +19,7 @@ REAL_LOCK ?= requirements/lock-real.txt
 # back to torch without it); later processes load it from torch's extension cache.
 KERNEL := $(BIN)/python -c "from pvlff.model.native import hash_grid_kernels as k; k()" || echo "no compiled hash grid: the torch path will run"
 
-.PHONY: install demo table3 suite test test-fast test-real-backends lock gpu-check
+.PHONY: install demo table3 suite test test-fast test-real-backends docs lock gpu-check
 
 # What the demo needs (torch and pvlff's own dependencies); `make test` adds the extras.
 $(CORE_STAMP): pyproject.toml $(LOCK)
@@ -76,12 +76,18 @@ SUITE_OVERRIDES ?=  # pvlff-train settings of the config to score, e.g. teacher/
 suite: $(STAMP)
 	$(BIN)/python benchmarks/suite.py run --split $(SPLIT) --seeds $(SEEDS) $(SUITE_OVERRIDES)
 
-# Lint and the whole suite, slow end-to-end tests and the real teachers included (what CI runs).
+# Lint, the whole suite (slow end-to-end tests and the real teachers included) and the docs site
+# built strictly (a broken link or API reference fails): what CI runs.
 test: $(STAMP) $(REAL_STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 	$(BIN)/pytest -m "slow or not slow"
 	$(REAL_VENV)/bin/pytest -m "slow or not slow" tests/test_real_backends.py
+	$(MAKE) docs
+
+# The documentation site (docs/, mkdocs.yml) into outputs/site/.
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet
 
 # The fast tests only.
 test-fast: $(STAMP)

@@ -23,8 +23,9 @@ from hydra import compose, initialize_config_dir
 from results_file import write_result
 
 from pvlff.config import config_dir
+from pvlff.inference.evaluation import render_views, segment_views, semantic_prompts
 from pvlff.inference.scoring import score
-from pvlff.stages.evaluate import load_field, render_views, segment_views, semantic_prompts
+from pvlff.inference.trained_run import load_field
 
 TWENTY_K = [  # the clustering until issue 15
     "instances.sample=20000",
@@ -45,7 +46,7 @@ RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "min_cluster_size 30": [*TWENTY_K, "instances.min_cluster_size=30"],
     "200k pixels": [*TWENTY_K, "instances.sample=200000"],
     "eom, 100k pixels": [*TWENTY_K, "instances.sample=100000", "instances.selection=eom"],
-    "100k pixels, level 1": [*TWENTY_K, "instances.sample=100000", "instances.level=1"],
+    "100k pixels, level 1": [*TWENTY_K, "instances.sample=100000", "instance_level=1"],
     **{f"100k pixels, epsilon {e}": [*TWENTY_K, "instances.sample=100000", f"instances.epsilon={e}"] for e in EPSILONS},
     **{
         f"100k pixels, epsilon from the tree, quantile {q}": [
@@ -60,30 +61,30 @@ RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
 MARGINS = (0.05, 0.1, 0.2, 0.3)
 MARGIN_QUANTILES = (0.25, 0.5, 0.75, 0.9)
 PUBLISHED_VOTE = [
-    "denoise=majority",
-    "denoise_scope=all",
-    "denoise_min_share=1",
-    "denoise_stuff_margin=null",
-    "denoise_stuff_margin_unit=cosine",
+    "denoise.method=majority",
+    "denoise.scope=all",
+    "denoise.min_share=1",
+    "denoise.stuff_margin=null",
+    "denoise.stuff_margin_unit=cosine",
 ]
 VOTE = ["panoptic_classes=denoised", *PUBLISHED_VOTE]
 FUSIONS = {  # the classes fused with the instances for PQ, and how they are denoised
     "raw": ["panoptic_classes=raw", *PUBLISHED_VOTE],
     "denoised": VOTE,
-    "denoised things": [*VOTE, "denoise_scope=things"],
-    "similarity things": [*VOTE, "denoise_scope=things", "denoise=similarity"],
-    **{f"denoised share {s}": [*VOTE, f"denoise_min_share={s}"] for s in (0.1, 0.2, 0.3, 0.4)},
-    **{f"denoised stuff margin {m}": [*VOTE, f"denoise_stuff_margin={m}"] for m in MARGINS},
+    "denoised things": [*VOTE, "denoise.scope=things"],
+    "similarity things": [*VOTE, "denoise.scope=things", "denoise.method=similarity"],
+    **{f"denoised share {s}": [*VOTE, f"denoise.min_share={s}"] for s in (0.1, 0.2, 0.3, 0.4)},
+    **{f"denoised stuff margin {m}": [*VOTE, f"denoise.stuff_margin={m}"] for m in MARGINS},
     **{
-        f"denoised share 0.1 + stuff margin {m}": [*VOTE, "denoise_min_share=0.1", f"denoise_stuff_margin={m}"]
+        f"denoised share 0.1 + stuff margin {m}": [*VOTE, "denoise.min_share=0.1", f"denoise.stuff_margin={m}"]
         for m in MARGINS
     },
     **{
         f"denoised share 0.1 + stuff margin quantile {q}": [
             *VOTE,
-            "denoise_min_share=0.1",
-            "denoise_stuff_margin_unit=quantile",
-            f"denoise_stuff_margin={q}",
+            "denoise.min_share=0.1",
+            "denoise.stuff_margin_unit=quantile",
+            f"denoise.stuff_margin={q}",
         ]
         for q in MARGIN_QUANTILES
     },

@@ -26,10 +26,10 @@ from omegaconf import OmegaConf
 from results_file import write_result
 
 from pvlff.config import compose_stage
-from pvlff.stages.evaluate import load_field
-from pvlff.stages.generate import generate
-from pvlff.stages.precompute import precompute
-from pvlff.stages.train import train
+from pvlff.generation import generate
+from pvlff.inference.trained_run import load_field
+from pvlff.teachers.precompute import precompute
+from pvlff.training.fit import train
 
 ROOT = Path(__file__).resolve().parents[1]
 # the published setting with the built-in scene's stand-in teachers (LSeg and SAM need checkpoints)

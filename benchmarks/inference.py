@@ -16,10 +16,13 @@ import torch
 from hydra.utils import instantiate
 from results_file import write_result
 
+from pvlff.config import compose_stage
 from pvlff.inference.clustering import fit_clusters
 from pvlff.inference.prompts import prompt_set
+from pvlff.inference.trained_run import load_field
 from pvlff.runs import run_folder
-from pvlff.stages.evaluate import load_field
+
+CHUNK = compose_stage("eval", []).chunk  # rays a forward pass, as pvlff-eval renders
 
 
 def segment_view(module, frame: int, size: tuple[int, int], chunk: int, prompts, clusters) -> float:
@@ -39,7 +42,7 @@ def view_segmenters(train_cfg, scene, module):
     prompts = prompt_set("classes", scene.classes, None, [], None, len(scene.classes)).encode(teacher)
     frame = int(scene.split["test"][0])
     with torch.no_grad():
-        feats = module.render_image(frame, scene.image_size, train_cfg.eval_chunk)["instance"].numpy()
+        feats = module.render_image(frame, scene.image_size, CHUNK)["instance"].numpy()
     clusters = fit_clusters(feats.reshape(-1, feats.shape[-1])[:10000], 100, 10, "leaf", 0.0, {})
     return frame, prompts, clusters
 
@@ -48,7 +51,7 @@ def view_seconds(train_cfg, scene, module) -> dict[str, float]:
     """Seconds to render and segment the first held-out view of a loaded field (on its device) at
     the scene's size and at 480x320 (the same camera resampled, then restored)."""
     frame, prompts, clusters = view_segmenters(train_cfg, scene, module)
-    h, w, chunk = *scene.image_size, train_cfg.eval_chunk
+    h, w, chunk = *scene.image_size, CHUNK
     rows = {f"render + segment one view, {w}x{h}": segment_view(module, frame, (h, w), chunk, prompts, clusters)}
     intrinsics = module.intrinsics.clone()
     module.intrinsics[0] *= 480 / w
@@ -63,7 +66,7 @@ def main(run_dir: str) -> dict:
     train_cfg, scene, module, _ = load_field(run, "last.ckpt")
     rows = view_seconds(train_cfg, scene, module)
     rng = np.random.default_rng(0)
-    renders = (module.render_image(int(f), scene.image_size, train_cfg.eval_chunk) for f in scene.split["test"][:4])
+    renders = (module.render_image(int(f), scene.image_size, CHUNK) for f in scene.split["test"][:4])
     everything = np.concatenate([out["instance"].numpy().reshape(-1, train_cfg.model.instance_dim) for out in renders])
     for n in (5000, 10000, 20000, 40000):
         times = []

@@ -20,13 +20,13 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from inference import segment_view, view_segmenters
+from inference import CHUNK, segment_view, view_segmenters
 from results_file import write_result
 from torch.profiler import ProfilerActivity, profile
 from train_step import step_builder
 
+from pvlff.inference.trained_run import load_field
 from pvlff.runs import run_folder
-from pvlff.stages.evaluate import load_field
 
 MATMULS = ("aten::mm", "aten::addmm", "aten::bmm", "aten::baddbmm")
 SQUARES = (512, 1024, 2048)  # square products at which BLAS reaches its best rate
@@ -77,7 +77,7 @@ def main(run_dir: str, overrides: list[str]) -> dict:
     frame, prompts, clusters = view_segmenters(train_cfg, scene, module)
     h, w = scene.image_size
     with torch.no_grad():
-        view = profiled(lambda: segment_view(module, frame, (h, w), train_cfg.eval_chunk, prompts, clusters), 3)
+        view = profiled(lambda: segment_view(module, frame, (h, w), CHUNK, prompts, clusters), 3)
     rows[f"render + segment one view, {w}x{h}"] = {**view, "target_ms": 500.0}
     rate = max(squares, *(r["matmul_gflop"] / r["matmul_ms"] * 1000 for r in rows.values()))
     for row in rows.values():

@@ -23,10 +23,10 @@ from hydra import compose, initialize_config_dir
 from results_file import write_result
 
 from pvlff.config import config_dir
+from pvlff.inference.phrase_query import embed, text_teacher
 from pvlff.inference.prompts import prompt_set
 from pvlff.inference.relevancy import PhraseRule, spread_of, text_spread
-from pvlff.stages.evaluate import load_field
-from pvlff.stages.query import embed, text_teacher
+from pvlff.inference.trained_run import load_field
 
 # phrase -> the class it means; the synonyms are conf/prompts/panoptic21_synonyms.txt's
 PARAPHRASES = {

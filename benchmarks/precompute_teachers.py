@@ -21,7 +21,7 @@ from results_file import write_result
 from data_modules.readers.builtin import read_scene
 from data_modules.teacher_cache import MaskCache, scene_fingerprint
 from pvlff.config import config_dir
-from pvlff.stages.precompute import ROLES, run_teacher
+from pvlff.teachers.precompute import ROLES, run_teacher
 
 TEACHERS = [("vl", "simulated_lseg"), ("vl", "random_conv"), ("instance", "multiscale"), ("instance", "simulated_sam")]
 

@@ -19,10 +19,11 @@ from hydra import compose, initialize_config_dir
 from results_file import write_result
 
 from pvlff.config import config_dir
+from pvlff.inference.evaluation import labels, render_views, segment_views, semantic_prompts
+from pvlff.inference.phrase_query import by_level, embed, scene_points, text_teacher
 from pvlff.inference.relevancy import best_level, match_levels, relevancy, relevancy_scale
 from pvlff.inference.scoring import score
-from pvlff.stages.evaluate import labels, load_field, render_views, segment_views, semantic_prompts
-from pvlff.stages.query import by_level, embed, scene_points, text_teacher
+from pvlff.inference.trained_run import load_field
 
 
 def class_pqs(cfg, prompts, similarity, segments, gt, classes) -> dict[str, float]:

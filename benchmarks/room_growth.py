@@ -147,11 +147,11 @@ VIEW = """
 import sys
 from pathlib import Path
 sys.path.insert(0, "benchmarks")
-from inference import segment_view, view_segmenters
-from pvlff.stages.evaluate import load_field
+from inference import CHUNK, segment_view, view_segmenters
+from pvlff.inference.trained_run import load_field
 train_cfg, scene, module, _ = load_field(Path(sys.argv[1]), "last.ckpt")
 frame, prompts, clusters = view_segmenters(train_cfg, scene, module)
-print(segment_view(module, frame, scene.image_size, train_cfg.eval_chunk, prompts, clusters))
+print(segment_view(module, frame, scene.image_size, CHUNK, prompts, clusters))
 """
 
 

@@ -29,7 +29,7 @@ from pvlff.config import config_dir
 from pvlff.inference.metrics import semantic_scores
 from pvlff.inference.prompts import prompt_set
 from pvlff.inference.teacher_baseline import nearest_cells
-from pvlff.stages.precompute import run_teacher
+from pvlff.teachers.precompute import run_teacher
 
 
 def opened_entry(scene_name: str, teacher: str):

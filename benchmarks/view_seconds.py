@@ -12,10 +12,10 @@ import argparse
 from pathlib import Path
 
 import numpy as np
-from inference import segment_view, view_segmenters
+from inference import CHUNK, segment_view, view_segmenters
 from results_file import write_result
 
-from pvlff.stages.evaluate import load_field
+from pvlff.inference.trained_run import load_field
 
 SIZES = {"scene": None, "480x320": (320, 480)}
 
@@ -24,17 +24,17 @@ def main(runs: list[str], rounds: int, name: str) -> dict:
     loaded = []
     for run in runs:
         train_cfg, scene, module, _ = load_field(Path(run), "last.ckpt")
-        loaded.append((run, train_cfg, scene, module, *view_segmenters(train_cfg, scene, module)))
+        loaded.append((run, scene, module, *view_segmenters(train_cfg, scene, module)))
     times: dict[tuple[str, str], list[float]] = {}
     for _ in range(rounds):
-        for run, train_cfg, scene, module, frame, prompts, clusters in loaded:
+        for run, scene, module, frame, prompts, clusters in loaded:
             h, w = scene.image_size
             intrinsics = module.intrinsics.clone()
             for size_name, size in SIZES.items():
                 size = size or (h, w)
                 module.intrinsics[0] = intrinsics[0] * size[1] / w
                 module.intrinsics[1] = intrinsics[1] * size[0] / h
-                seconds = segment_view(module, frame, size, train_cfg.eval_chunk, prompts, clusters)
+                seconds = segment_view(module, frame, size, CHUNK, prompts, clusters)
                 times.setdefault((run, size_name), []).append(seconds)
             module.intrinsics.copy_(intrinsics)
     rows = [

@@ -2,17 +2,13 @@
 defaults:
   - paths: default
   - hydra: default
+  - trained_run: default
   - instances: hdbscan
   - _self_
 
 task_name: eval
-run_dir: latest  # a pvlff-train run folder, one of its checkpoints (.ckpt), or latest: the newest run
-train_dir: ${paths.output_root}/train  # where run_dir=latest looks (runs/* and multiruns/*/*: the run whose training started last)
-checkpoint: last.ckpt  # in <run_dir>/checkpoints, or an absolute path (unused when run_dir is a .ckpt)
 output_dir: ${hydra:runtime.output_dir}
-views: test  # test (held out, the default) or train (the views the published code evaluated)
-seed: 0
-chunk: 2048  # rays (or points) per forward pass; 2048 rays render a view faster than 4096 on 2 cores, with the same output (benchmarks/RESULTS.md)
+instance_level: 0  # the instances scored: 0, the finest (the leaves); higher: coarser, up the cluster tree
 semantics: auto  # auto: score classes when the run's teacher has a text side; true: require it; false: skip
 prompts:
   source: classes  # classes (the scene's class names), file or list
@@ -23,11 +19,12 @@ prompts:
   words: []  # for source=list, phrases or groups, e.g. prompts.words='[couch,"a place to sleep","sofa: couch, settee"]'
   class_map: null  # a label map's dataset ids -> the scene's classes (conf/classes/maps/*.csv); null: the run's reader's class map where it has one, else prompt names must be class names
   max: 1024  # more prompts than this are refused (each is a similarity per pixel and view)
-denoise: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)
-denoise_scope: all  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
-denoise_min_share: 0.1  # a raw class holding at least this share of an instance keeps its pixels there (a cluster straddling two objects keeps both), smaller shares take the instance's class; 1: every pixel takes it (published)
-denoise_stuff_margin_unit: quantile  # what denoise_stuff_margin is: cosine (a cosine lead) or quantile (that quantile of the leads of the raw stuff pixels of the view, or points, labelled together: relative to the teacher's similarity scale)
-denoise_stuff_margin: 0.25  # a pixel of a raw stuff class whose most similar class leads the runner-up class (synonyms of one class are one) by at least this margin (see the unit) keeps its class: a cluster reaching across a wall cannot take the wall pixels the field is sure of; null: none kept for it (published). Quantile 0.25 chosen on the dev rooms with the realistic teacher (PQ^scene 62.4 against 62.2 with the cosine 0.1 chosen for the clean stand-in; benchmarks/RESULTS.md)
+denoise:  # classes denoised inside the instances (src/pvlff/inference/panoptic.py, Denoising)
+  method: majority  # majority (vote of classes in each instance) or similarity (mean prompt similarity)
+  scope: all  # all: every pixel takes its instance's class (published); things: only pixels of a raw thing class do, stuff keeps its raw class
+  min_share: 0.1  # a raw class holding at least this share of an instance keeps its pixels there (a cluster straddling two objects keeps both), smaller shares take the instance's class; 1: every pixel takes it (published)
+  stuff_margin_unit: quantile  # what stuff_margin is: cosine (a cosine lead) or quantile (that quantile of the leads of the raw stuff pixels of the view, or points, labelled together: relative to the teacher's similarity scale)
+  stuff_margin: 0.25  # a pixel of a raw stuff class whose most similar class leads the runner-up class (synonyms of one class are one) by at least this margin (see the unit) keeps its class: a cluster reaching across a wall cannot take the wall pixels the field is sure of; null: none kept for it (published). Quantile 0.25 chosen on the dev rooms with the realistic teacher (PQ^scene 62.4 against 62.2 with the cosine 0.1 chosen for the clean stand-in; benchmarks/RESULTS.md)
 panoptic_classes: denoised  # the classes fused with the instances for PQ: raw (one instance of several raw classes splits into several segments) or denoised
 min_class_fraction: 0.005  # the Panoptic Lifting filter, for pq_scene_filtered
 protocol: benchmark  # rules of mIoU, mAcc, mCov, mWCov: benchmark (one confusion matrix per scene; best IoU per (class, id)) or pvlff (the paper's evaluator: per-view means, the largest intersection, an id with its majority class; src/pvlff/inference/paper_protocol.py); PQ^scene always follows the benchmark

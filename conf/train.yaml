@@ -27,6 +27,6 @@ teacher_caches:  # teacher entries the run reads that cache_root lacks
   compute_missing: true  # computed first, as pvlff-precompute does (atomic; of two jobs that need one entry, one computes and the other waits and reuses it); false: an error naming the entry
   progress: true
   preview_frames: 4  # frames shown in a computed entry's preview.png (precompute.yaml's preview_frames)
-eval_chunk: 2048  # rays per forward pass when rendering whole views (see chunk in eval.yaml)
+chunk: 2048  # rays per forward pass where whole views are rendered (held-out scores, panels), as pvlff-eval's chunk
 evaluate_after: false  # true: run pvlff-eval on this run when training ends (into <run>/eval/), with the eval settings of when it started (a wrong one fails before the first step)
 eval_overrides: []  # pvlff-eval settings for that, e.g. "eval_overrides=['panels=false','instances.sample=10000']"

@@ -3,11 +3,15 @@
 # The scene's points coloured by RGB, class, instance or a typed phrase's relevancy (pvlff-query's
 # relevancy settings), a click picks the instance under the cursor, a slider sets the level.
 defaults:
-  - query  # the run, relevancy, instances and points settings of pvlff-query
+  - paths: default
+  - hydra: default
+  - trained_run: default
+  - instances: hdbscan  # the clusters pvlff-eval saved beside the checkpoint are reused when they match
+  - relevancy: default
   - _self_
 
 task_name: view
-phrases: []  # unused: phrases are typed into the viewer
+points_voxel_m: 0.02  # scenes without a labelled point cloud: their depth fused at this voxel size
 host: 127.0.0.1  # loopback only unless allow_remote=true
 port: 8080
 allow_remote: false

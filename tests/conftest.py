@@ -59,7 +59,7 @@ def compose_config(name: str, overrides: list[str]) -> DictConfig:
 
 @pytest.fixture(scope="session")
 def small_scene_dir(tmp_path_factory) -> Path:
-    from pvlff.stages.generate import generate
+    from pvlff.generation import generate
 
     out = tmp_path_factory.mktemp("outputs")
     return generate(compose_config("generate", [f"paths.output_root={out}", *SMALL_SCENE]))
@@ -75,7 +75,7 @@ def small_scene(small_scene_dir):
 @pytest.fixture(scope="session")
 def cache_root(small_scene_dir, tmp_path_factory) -> Path:
     """Teacher caches of the small scene: the default LSeg and SAM stand-ins, and the DINO stand-in."""
-    from pvlff.stages.precompute import precompute
+    from pvlff.teachers.precompute import precompute
 
     root = tmp_path_factory.mktemp("cache")
     for vl in ("realistic_lseg", "random_conv"):
@@ -109,7 +109,7 @@ def trained_run(small_scene_dir, cache_root, run: Path, extra: list[str]) -> Pat
     """A pvlff-train run folder (checkpoints and the saved config, as the console script leaves it)."""
     from omegaconf import OmegaConf
 
-    from pvlff.stages.train import train
+    from pvlff.training.fit import train
 
     cfg = training_config(small_scene_dir, cache_root, run, ["trainer.max_steps=60", *extra])
     train(cfg)

@@ -21,9 +21,9 @@ from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.readers.builtin import read_scene
 from data_modules.scene import SceneFormatError
 from data_modules.teacher_cache import CacheError, CacheWriter, FeatureCache, MaskCache, scene_fingerprint
+from pvlff.inference.trained_run import CheckpointError, load_field
 from pvlff.model.build import open_teachers
-from pvlff.stages.evaluate import CheckpointError, load_field
-from pvlff.stages.train import train
+from pvlff.training.fit import train
 
 
 def _manifest(scene: Path, change) -> None:

@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import re
+import subprocess
+import sys
+from pathlib import Path
+
 import pytest
 from hydra.errors import ConfigCompositionException
 from omegaconf import OmegaConf
 
 from conftest import compose_config
 from data_modules.classes import ClassSet
-from pvlff.config import config_dir
+from pvlff.config import compose_stage, config_dir
 
 ROOTS = ["generate", "precompute", "train", "eval", "table"]
 
@@ -111,3 +116,55 @@ def test_table_iii_rows_and_paper_experiments_train_instances_as_published(row, 
     assert _instance_training(paper) == published
     # the built-in demo goes beyond the paper
     assert _instance_training(compose_config("train", ["experiment=builtin_cpu"])) != published
+
+
+@pytest.mark.parametrize(
+    ("override", "new"),
+    [
+        ("denoise_scope=things", "denoise.scope=things"),
+        ("denoise_stuff_margin=0.3", "denoise.stuff_margin=0.3"),
+        ("denoise=similarity", "denoise.method=similarity"),
+        ("instances.level=1", "instance_level=1"),
+        ("train_runs=/tmp/x", "train_dir=/tmp/x"),
+    ],
+)
+def test_a_renamed_setting_is_refused_with_its_new_name(override, new):
+    with pytest.raises(ValueError, match=f"write {re.escape(new)}"):
+        compose_stage("eval", [override])
+    assert compose_stage("eval", [new]) is not None
+
+
+def test_a_console_script_refuses_a_renamed_setting_before_hydra():
+    cli = Path(sys.executable).parent / "pvlff-eval"
+    done = subprocess.run([str(cli), "denoise_min_share=0.2"], capture_output=True, text=True)
+    assert done.returncode != 0 and "denoise_min_share is now denoise.min_share" in done.stderr
+
+
+def test_eval_query_and_view_share_the_trained_run_settings_and_view_holds_only_what_it_reads():
+    shared = ("run_dir", "train_dir", "checkpoint", "views", "chunk", "seed")
+    eval_cfg, query_cfg, view_cfg = (compose_config(n, []) for n in ("eval", "query", "view"))
+    for key in shared:
+        assert eval_cfg[key] == query_cfg[key] == view_cfg[key], key
+    assert query_cfg.relevancy == view_cfg.relevancy and query_cfg.instances == view_cfg.instances
+    assert not {"phrases", "pictures", "match", "max_phrases"} & set(view_cfg)
+    assert "level" not in eval_cfg.instances and eval_cfg.instance_level == 0
+
+
+def _leaves(node, prefix=""):
+    """(dotted key, value) of every leaf of a plain mapping."""
+    for key, value in node.items():
+        if isinstance(value, dict):
+            yield from _leaves(value, f"{prefix}{key}.")
+        else:
+            yield f"{prefix}{key}", value
+
+
+@pytest.mark.parametrize("experiment", ["builtin_cpu", "paper_replica", "paper_scannet", "paper_hypersim"])
+def test_an_experiment_sets_only_what_differs_from_the_defaults(experiment, tmp_path):
+    base = compose_config("train", [f"paths.output_root={tmp_path}"])
+    files = [config_dir() / "experiment" / f"{experiment}.yaml"]
+    files += [config_dir() / "experiment" / "paper" / "published.yaml"] if experiment.startswith("paper") else []
+    for path in files:
+        own = {k: v for k, v in OmegaConf.to_container(OmegaConf.load(path)).items() if k != "defaults"}
+        same = [k for k, v in _leaves(own) if OmegaConf.select(base, k) == v]
+        assert not same, f"{path.name} restates defaults: {same}"

@@ -8,7 +8,7 @@ import pytest
 from conftest import compose_config
 from data_modules.procedural.layout import STRUCTURE
 from data_modules.readers.builtin import read_scene
-from pvlff.stages.generate import generate
+from pvlff.generation import generate
 
 
 @pytest.mark.slow

@@ -7,6 +7,8 @@ import itertools
 import math
 import os
 import shutil
+import subprocess
+import sys
 
 import pytest
 import torch
@@ -207,3 +209,18 @@ def test_tcnn_and_pvlff_agree_on_values_and_gradients(features):
     torch.testing.assert_close(outputs[0], outputs[1], atol=1e-5, rtol=1e-4)
     torch.testing.assert_close(grads[0], grads[1], atol=1e-3, rtol=1e-3)
     assert grads[1].abs().sum() > 0
+
+
+def test_a_build_lock_left_by_a_killed_build_does_not_stop_the_next_load(tmp_path):
+    # the kernel as this machine built it, in an extensions folder of its own, with the lock file
+    # torch leaves when a process is killed while building: the next process loads, not waits
+    native.hash_grid_kernels()
+    built = native.build_directory()
+    name = built.name
+    shutil.copytree(built, tmp_path / name, symlinks=True)
+    (tmp_path / name / "lock").touch()
+    load = "from pvlff.model.native import hash_grid_kernels; hash_grid_kernels()"
+    env = {**os.environ, "TORCH_EXTENSIONS_DIR": str(tmp_path)}
+    done = subprocess.run([sys.executable, "-c", load], env=env, timeout=300, capture_output=True, text=True)
+    assert done.returncode == 0, done.stderr[-2000:]
+    assert not (tmp_path / name / "lock").exists()

@@ -13,9 +13,10 @@ from hydra.utils import instantiate
 from conftest import compose_config, trained_run, training_config
 from data_modules.ply import read_ply_vertices
 from data_modules.teacher_cache import FeatureCache, scene_fingerprint
+from pvlff.inference.evaluation import evaluate
 from pvlff.inference.prompts import prompt_set
+from pvlff.inference.trained_run import CheckpointError, check_views_in_bounds, load_field
 from pvlff.model.build import open_teachers
-from pvlff.stages.evaluate import CheckpointError, check_views_in_bounds, evaluate, load_field
 from pvlff.teachers.base import NoTextEncoderError
 
 KEYS = {
@@ -149,7 +150,7 @@ def test_evaluation_is_deterministic_and_reuses_the_saved_clusters(run, evaluate
 
 def test_a_coarser_level_gives_fewer_instances(run, evaluated, tmp_path):
     metrics, _ = evaluated
-    coarse = evaluate(eval_config(run, tmp_path, ["panels=false", "points=false", "instances.level=1"]))
+    coarse = evaluate(eval_config(run, tmp_path, ["panels=false", "points=false", "instance_level=1"]))
     assert coarse["settings"]["instances"]["level"] == 1
     assert 0 < coarse["settings"]["instance_segments"] < metrics["settings"]["instance_segments"]
     assert coarse["miou"] == metrics["miou"]  # raw semantics do not depend on the instances

@@ -105,7 +105,7 @@ def test_a_broken_store_array_is_named(scene_copy, tmp_path):
 
 def test_training_on_a_memory_mapped_room_gives_the_same_weights(small_scene_dir, cache_root, tmp_path):
     from conftest import assert_same_weights, training_config
-    from pvlff.stages.train import train
+    from pvlff.training.fit import train
 
     for name, min_mb in (("in_memory", 1024), ("mapped", 0)):
         store = [f"data.frames.store_dir={tmp_path / 'frames'}", f"data.frames.min_mb={min_mb}"]

@@ -11,7 +11,7 @@ import cv2
 import pytest
 
 from conftest import SMALL_SCENE, compose_config
-from pvlff.stages.generate import generate
+from pvlff.generation import generate
 
 CLI = Path(sys.executable).parent / "pvlff-generate"
 

@@ -94,9 +94,9 @@ def test_thing_scope_denoises_thing_pixels_and_leaves_stuff_alone():
     for method in ("majority", "similarity"):  # scope things: the wall stays wall, the stray pixel floor
         guarded = predict_labels(prompts, similarity, segments, Denoising(method, "things", 1.0, None), 0, things)
         np.testing.assert_array_equal(guarded.denoised, [1, 1, 3, 3, 3, 3, 2, 2, 2, 2, 2], err_msg=method)
-    with pytest.raises(ValueError, match="denoise_scope"):
+    with pytest.raises(ValueError, match="denoise.scope"):
         Denoising("majority", "stuff", 1.0, None)
-    with pytest.raises(ValueError, match="denoise must be"):
+    with pytest.raises(ValueError, match="denoise.method must be"):
         Denoising("vote", "all", 1.0, None)
 
 
@@ -150,9 +150,9 @@ def test_a_stuff_pixel_the_field_is_sure_of_keeps_its_class():
     assert (cosine.denoised == 3).all()
     with pytest.raises(ValueError, match="stuff_margin"):
         Denoising("majority", "all", 1.0, 3.0)
-    with pytest.raises(ValueError, match="denoise_stuff_margin must be null or a quantile in \\[0, 1\\]"):
+    with pytest.raises(ValueError, match="denoise.stuff_margin must be null or a quantile in \\[0, 1\\]"):
         Denoising("majority", "all", 1.0, 1.5, "quantile")
-    with pytest.raises(ValueError, match="denoise_stuff_margin_unit must be one of"):
+    with pytest.raises(ValueError, match="denoise.stuff_margin_unit must be one of"):
         Denoising("majority", "all", 1.0, 0.1, "spread")
 
 

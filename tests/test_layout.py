@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import ast
+import re
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SOURCES = [ROOT / "src" / "pvlff", ROOT / "data_modules"]
+USERS = [ROOT / "tests", ROOT / "benchmarks"]  # import the project, are not part of it
 
 
 def module_name(path: Path) -> str:
@@ -15,11 +17,13 @@ def module_name(path: Path) -> str:
     return ".".join(parts)
 
 
-def import_graph() -> dict[str, set[str]]:
-    """Module -> the project modules it imports (at any depth of its code, lazy imports included)."""
+def import_graph(with_users: bool = False) -> dict[str, set[str]]:
+    """Module -> the project modules it imports (at any depth of its code, lazy imports included);
+    `with_users`: the tests and benchmarks as modules that import too."""
     files = {module_name(p): p for src in SOURCES for p in src.rglob("*.py")}
+    users = {module_name(p): p for src in USERS for p in src.rglob("*.py")} if with_users else {}
     graph = {}
-    for name, path in files.items():
+    for name, path in {**files, **users}.items():
         targets = set()
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
@@ -72,21 +76,22 @@ def test_data_modules_never_import_the_method():
     assert not any(up.values()), {m: t for m, t in up.items() if t}
 
 
-def test_only_the_console_scripts_import_the_stages():
-    graph = import_graph()
-    below = {m: sorted(t for t in ts if t.startswith("pvlff.stages")) for m, ts in graph.items()}
-    wrong = {m: t for m, t in below.items() if t and not m.startswith(("pvlff.stages", "pvlff.cli"))}
+def test_only_the_console_scripts_import_the_stages_and_no_stage_another():
+    graph = import_graph(with_users=True)
+    stages = {m for m in graph if m.startswith("pvlff.stages.")}
+    assert {"pvlff.stages.train", "pvlff.stages.evaluate"} <= stages and any(m.startswith("tests.") for m in graph)
+    wrong = {m: sorted(ts & stages) for m, ts in graph.items() if ts & stages and m != "pvlff.cli"}
     assert not wrong
 
 
-def test_the_readme_map_names_every_module_and_only_existing_paths():
-    readme = (ROOT / "README.md").read_text()
-    block = readme.split("## Layout", 1)[1].split("```")[1]
+def test_the_architecture_map_names_every_module_and_only_existing_paths():
+    page = (ROOT / "docs" / "architecture.md").read_text()
+    block = page.split("```")[1]
     words = {part.strip(",();:") for line in block.splitlines() for w in line.split() for part in w.split("/")}
     modules = [p for src in SOURCES for p in src.rglob("*.py") if p.name != "__init__.py"]
     assert len(modules) > 40
     missing = [str(p.relative_to(ROOT)) for p in modules if p.name not in words and p.stem not in words]
-    assert not missing, f"README's layout map lacks {missing}"
+    assert not missing, f"docs/architecture.md's layout map lacks {missing}"
     stack: list[tuple[int, str]] = []  # (indent, folder) of the folders the map is inside
     for line in block.splitlines():
         if not line.strip() or line.startswith(" " * 24):
@@ -94,6 +99,19 @@ def test_the_readme_map_names_every_module_and_only_existing_paths():
         indent, name = len(line) - len(line.lstrip()), line.split()[0]
         stack = [(i, f) for i, f in stack if i < indent]
         path = "/".join([f.rstrip("/") for _, f in stack] + [name.rstrip("/")])
-        assert (ROOT / path).exists(), f"README's layout map names {path}, which does not exist"
+        assert (ROOT / path).exists(), f"docs/architecture.md's layout map names {path}, which does not exist"
         if name.endswith("/"):
             stack.append((indent, name))
+
+
+def test_the_readme_is_one_screen_its_links_exist_and_its_demo_table_is_the_generated_one():
+    readme = (ROOT / "README.md").read_text()
+    assert len(readme.splitlines()) <= 150
+    for target in re.findall(r"\]\(([^)#]+)\)", readme):
+        assert target.startswith("http") or (ROOT / target).exists(), target
+    marker = re.search(r"<!-- demo-table: (\S+) -->\n```\n(.*?)```", readme, re.S)
+    generated = (ROOT / marker.group(1)).read_text().splitlines()
+    excerpt = marker.group(2).splitlines()
+    assert len(excerpt) >= 3 and all(line in generated for line in excerpt), (
+        "README's demo table is not the generated one"
+    )

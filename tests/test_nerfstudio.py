@@ -18,8 +18,8 @@ from data_modules.camera import PINHOLE, backproject, pixel_rays, project
 from data_modules.ply import write_ply
 from data_modules.readers.nerfstudio import write_nerfstudio
 from data_modules.scene import SceneFormatError
+from pvlff.inference.phrase_query import scene_points
 from pvlff.model.bounds import SceneCube
-from pvlff.stages.query import scene_points
 
 
 def read(root, *overrides: str):
@@ -196,7 +196,7 @@ def test_a_capture_without_depth_or_labels(capture, tmp_path, caplog):
 
 
 def test_generate_writes_the_scene_in_nerfstudios_format_too(tmp_path, small_scene):
-    from pvlff.stages.generate import generate
+    from pvlff.generation import generate
 
     out = tmp_path / "ns"
     generate(compose_config("generate", [f"paths.output_root={tmp_path}", *SMALL_SCENE, f"nerfstudio_dir={out}"]))
@@ -264,7 +264,7 @@ def test_training_on_the_written_capture_scores_as_on_the_built_in_layout(
 ):
     # the same scene (same fingerprint, so the same teacher caches), only its depth rounded to
     # millimetres: the field trains and scores the same within noise
-    from pvlff.stages.evaluate import evaluate
+    from pvlff.inference.evaluation import evaluate
 
     reader = ["data=nerfstudio", f"data.root={capture}", f"data.reader.path={capture}"]
     ns_run = trained_run(small_scene_dir, cache_root, tmp_path / "run", reader)
@@ -284,8 +284,8 @@ def test_training_on_the_written_capture_scores_as_on_the_built_in_layout(
 def test_a_capture_without_labels_trains_and_is_not_scored_but_viewed(
     small_scene, small_scene_dir, cache_root, tmp_path, depth, mask_teacher
 ):
-    from pvlff.stages.evaluate import evaluate
-    from pvlff.stages.view import point_map
+    from pvlff.inference.evaluation import evaluate
+    from pvlff.viz.viewer import point_map
 
     # COLMAP's way: a sparse point cloud, poses in their own units (here metres / 2), and no depth;
     # or an RGB-D capture (metric depth) without labels, for the RGB-D segmenter

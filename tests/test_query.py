@@ -11,8 +11,8 @@ import pytest
 from conftest import compose_config, trained_run
 from data_modules.camera import PINHOLE, backproject
 from data_modules.ply import read_ply_vertices
+from pvlff.inference.phrase_query import query, visible_points
 from pvlff.inference.relevancy import PhraseRule, best_level, match_levels, relevancy, text_spread
-from pvlff.stages.query import query, visible_points
 from pvlff.teachers.base import NoTextEncoderError
 
 

@@ -12,7 +12,7 @@ import torch
 from conftest import compose_config
 from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.teacher_cache import CacheError, FeatureCache, MaskCache, scene_fingerprint
-from pvlff.stages.precompute import precompute
+from pvlff.teachers.precompute import precompute
 
 SETTINGS = RaySettings(3, 6, 16, "area", "outside", 0.95)
 

@@ -10,12 +10,12 @@ import torch
 from conftest import compose_config, trained_run, training_config
 from data_modules.semantic_code import CODE_FILE, SemanticCodeError, fit_code
 from data_modules.teacher_cache import CacheError, CacheWriter, FeatureCache
+from pvlff.inference.evaluation import evaluate
+from pvlff.inference.phrase_query import query
 from pvlff.model.module import PanopticFieldModule
-from pvlff.stages.evaluate import evaluate
-from pvlff.stages.precompute import precompute
-from pvlff.stages.query import query
-from pvlff.stages.train import train
-from pvlff.stages.view import point_map
+from pvlff.teachers.precompute import precompute
+from pvlff.training.fit import train
+from pvlff.viz.viewer import point_map
 
 
 def features_entry(path, frames: list[np.ndarray]) -> FeatureCache:

@@ -18,7 +18,7 @@ import pytest
 
 from conftest import TINY, assert_same_weights, compose_config, training_config
 from data_modules.atomic import atomic_file
-from pvlff.cli import train_dir_of
+from pvlff.config import train_dir_of
 from pvlff.runs import (
     RESUMED_SWEEP,
     RUN_ID_FILE,
@@ -28,7 +28,7 @@ from pvlff.runs import (
     last_checkpoint,
     run_folder,
 )
-from pvlff.stages.train import train
+from pvlff.training.fit import train
 
 ROWS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ablation").glob("*.yaml"))
 # Table III's switches per row: feature HHE, decoupling, instance feature, slow center, teacher

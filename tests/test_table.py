@@ -11,7 +11,7 @@ from omegaconf import OmegaConf
 
 from conftest import compose_config
 from pvlff.config import config_dir
-from pvlff.stages.table import table
+from pvlff.tables.grid import table
 
 
 def fake_job(root: Path, num: int, overrides: list[str], metrics: dict | None, failure: str | None = None) -> None:

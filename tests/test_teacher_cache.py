@@ -18,7 +18,7 @@ from hydra.utils import instantiate
 
 from conftest import compose_config
 from data_modules.teacher_cache import CacheError, CacheWriter, FeatureCache, MaskCache, open_writer
-from pvlff.stages.precompute import precompute
+from pvlff.teachers.precompute import precompute
 
 CLI = Path(sys.executable).parent / "pvlff-precompute"
 

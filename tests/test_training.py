@@ -22,7 +22,7 @@ from data_modules.camera import pixel_rays
 from data_modules.teacher_cache import CacheError, scene_fingerprint
 from pvlff.model.build import build_module, open_teachers
 from pvlff.model.module import PanopticFieldModule
-from pvlff.stages.train import train
+from pvlff.training.fit import train
 from pvlff.training.preemption import Preempted
 
 ROWS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ablation").glob("*.yaml"))
@@ -324,8 +324,8 @@ def test_a_short_bf16_training_on_cuda_lowers_the_colour_loss(small_scene_dir, c
 def test_lightning_leaves_slurm_requeueing_to_submitit(monkeypatch):
     from lightning.pytorch.plugins.environments import SLURMEnvironment
 
-    from pvlff.stages.train import trainer_plugins
     from pvlff.training.checkpoint_io import AtomicCheckpointIO
+    from pvlff.training.fit import trainer_plugins
 
     monkeypatch.delenv("SUBMITIT_EXECUTOR", raising=False)
     assert [type(p) for p in trainer_plugins()] == [AtomicCheckpointIO]
@@ -425,7 +425,7 @@ def test_training_computes_the_teacher_entries_it_lacks_unless_told_not_to(small
 def test_evaluate_after_takes_the_held_out_scores_from_the_evaluations_renders(
     views, small_scene_dir, cache_root, tmp_path, monkeypatch
 ):
-    import pvlff.stages.train as stage
+    import pvlff.training.fit as stage
 
     rendered = {"psnr": 31.25, "depth_l1": 0.0125, "views": 4}  # as pvlff-eval's renders score
     monkeypatch.setattr(
@@ -453,7 +453,7 @@ def test_evaluate_afters_settings_are_composed_before_training_so_a_wrong_one_co
 
 
 def test_views_take_the_colour_of_the_samples_that_weigh_and_training_of_every_sample(run):
-    from pvlff.stages.evaluate import load_field
+    from pvlff.inference.trained_run import load_field
 
     _, scene, module, _ = load_field(run, "last.ckpt")
     uv = torch.rand(200, 2, generator=torch.Generator().manual_seed(0)) * torch.tensor(scene.image_size[::-1])

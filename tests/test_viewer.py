@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from conftest import compose_config
-from pvlff.stages.view import PointMap, check_host, view
 from pvlff.viz.browser import query_in_browser, wait_for
+from pvlff.viz.viewer import PointMap, check_host, view
 
 CHROMIUM = shutil.which("chromium")
 

@@ -12,10 +12,10 @@ import torch
 from omegaconf import OmegaConf
 
 from conftest import TINY, compose_config
-from pvlff.stages.evaluate import evaluate
-from pvlff.stages.generate import generate
-from pvlff.stages.precompute import precompute
-from pvlff.stages.train import train
+from pvlff.generation import generate
+from pvlff.inference.evaluation import evaluate
+from pvlff.teachers.precompute import precompute
+from pvlff.training.fit import train
 
 NO_FURNITURE = "door:0,window:0,bed:0,sofa:0,counter:0,cabinet:0,shelves:0,refrigerator:0,toilet:0,sink:0"
 TWO_CHAIRS = [

@@ -13,7 +13,7 @@ panel:  # a held-out view rendered as a panel (PNG, loggers) and its PSNR as val
   view: 0  # index into the scene's test split
   every_n_steps: 500
   dirpath: ${hydra:runtime.output_dir}/panels
-  chunk: ${eval_chunk}
+  chunk: ${chunk}
 throughput:  # train/step_ms (median of each logging interval) and train/peak_memory_mb
   _target_: pvlff.training.callbacks.Throughput
 preemption:  # on these signals (a cluster's preemption or time-limit notice): finish the step, save last.ckpt, exit non-zero; under submitit its own signal too (save, then submitit requeues)

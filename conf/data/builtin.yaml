@@ -1,15 +1,9 @@
 # A built-in procedural scene, as written by pvlff-generate (scene name = <scene.name>-s<seed>).
+defaults:
+  - loading@_here_: default  # frames, ray batches, workers
+  - _self_
+
 scene: room-s0
 reader:
   _target_: data_modules.readers.builtin.read_scene
   path: ${paths.scenes_dir}/${data.scene}
-frames:  # data_modules/frame_store.py; null: every read decodes the room into memory
-  store_dir: ${paths.cache_dir}/frames
-  min_mb: 1024  # a room whose decoded frames take at least this much is decoded once into store_dir and read memory-mapped from then on (a Replica sequence at 640x480 is about 4 GB; the built-in room 18 MB)
-rays:  # per step: images x groups x group size rays (the published 4 x 32 x 16 = 2048)
-  images_per_step: 4
-  groups_per_image: 32
-  group_size: 16  # anchor, positive, 14 negatives
-  # mask_choice and negatives: conf/instance_training/
-  containment: 0.95  # a mask contains another that lies this much inside it (outside_containing)
-num_workers: 0

@@ -1,6 +1,6 @@
 # A HyperSim scene, all its cameras (see data_modules/readers/hypersim.py).
 defaults:
-  - builtin  # the ray batches and workers
+  - loading@_here_: default  # frames, ray batches, workers
   - _self_
 
 root: ???  # the folder holding the scenes (ai_001_001/, ...)

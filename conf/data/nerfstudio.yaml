@@ -1,7 +1,7 @@
 # A posed capture in nerfstudio's format: transforms.json, as ns-process-data writes it
 # (see data_modules/readers/nerfstudio.py).
 defaults:
-  - builtin  # the ray batches and workers
+  - loading@_here_: default  # frames, ray batches, workers
   - _self_
 
 root: ???  # the capture's folder (holding transforms.json), or the json file itself

@@ -1,6 +1,6 @@
 # A Replica sequence as Semantic-NeRF renders it (see data_modules/readers/replica.py).
 defaults:
-  - builtin  # the ray batches and workers
+  - loading@_here_: default  # frames, ray batches, workers
   - _self_
 
 root: ???  # the folder holding the scenes (room_0/, office_0/, ...)

@@ -1,6 +1,6 @@
 # A ScanNet scan as exported from its .sens file (see data_modules/readers/scannet.py).
 defaults:
-  - builtin  # the ray batches and workers
+  - loading@_here_: default  # frames, ray batches, workers
   - _self_
 
 root: ???  # the folder holding scans/ and scannetv2-labels.combined.tsv

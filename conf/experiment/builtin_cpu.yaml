@@ -9,14 +9,12 @@ defaults:
 
 data:
   rays:
-    images_per_step: 4
-    groups_per_image: 16
-    group_size: 16
+    groups_per_image: 16  # 1024 rays a step
 model:
   # instant-ngp's sizes and rate: cheaper steps, and the reconstruction converges within the
   # CPU budget (screening runs in benchmarks/RESULTS.md)
   density_mlp: {width: 64, hidden_layers: 1}
-  color_mlp: {width: 64, hidden_layers: 2}
+  color_mlp: {width: 64}
   optimizer:
     lr: 1.0e-2
   feature_lr: 5.0e-3  # the feature heads keep the published rate, which scored higher mIoU than 1e-2

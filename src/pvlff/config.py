@@ -48,9 +48,38 @@ def instantiate_group(cfg: DictConfig | None) -> list:
     return [instantiate(c) for c in cfg.values() if c is not None and "_target_" in c]
 
 
+# settings renamed: an override of the old name is refused with the new one
+RENAMED = {
+    "denoise_scope": "denoise.scope",
+    "denoise_min_share": "denoise.min_share",
+    "denoise_stuff_margin": "denoise.stuff_margin",
+    "denoise_stuff_margin_unit": "denoise.stuff_margin_unit",
+    "instances.level": "instance_level",
+    "eval_chunk": "chunk",
+    "train_runs": "train_dir",
+}
+
+
+def check_renamed(overrides: list[str]) -> None:
+    """Refuse command-line overrides of renamed settings, naming what they are called now."""
+    for override in overrides:
+        key, _, value = override.lstrip("+~").partition("=")
+        if key in RENAMED:
+            raise ValueError(f"{key} is now {RENAMED[key]}: write {RENAMED[key]}={value}")
+        if key == "denoise" and value and not value.startswith("{"):
+            raise ValueError(f"denoise is now a group of settings: write denoise.method={value}")
+
+
 def compose_stage(name: str, overrides: list[str]) -> DictConfig:
     """The root config `name` with overrides, from inside a running Hydra app or outside one."""
+    check_renamed(overrides)
     if GlobalHydra.instance().is_initialized():
         return compose(config_name=name, overrides=overrides)
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         return compose(config_name=name, overrides=overrides)
+
+
+def train_dir_of(overrides: list[str]) -> Path:
+    """Where pvlff-train with `overrides` puts its runs (runs/ and multiruns/)."""
+    cfg = compose_stage("train", [o for o in overrides if not o.startswith("hydra.")])
+    return Path(cfg.paths.output_root) / "train"

@@ -12,7 +12,9 @@ points of the same field get the same ids.
 
 from __future__ import annotations
 
+import logging
 import tempfile
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -21,6 +23,8 @@ import numpy as np
 from joblib import Memory
 
 from data_modules.atomic import atomic_file
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -205,3 +209,63 @@ def fit_clusters(
     centres = np.stack([clusterer.exemplars_[k].mean(0) for k in leaves])
     centres /= np.linalg.norm(centres, axis=1, keepdims=True)
     return InstanceClusters(centres.astype(np.float32), leaf_node, parent, birth, size, float(epsilon), settings)
+
+
+def clusters_file(checkpoint: Path) -> Path:
+    """Where the instance clusters of a checkpoint are saved: beside it."""
+    return Path(checkpoint).with_suffix(".clusters.npz")
+
+
+@dataclass(frozen=True)
+class ClusterSettings:
+    """The `instances` group (conf/instances/hdbscan.yaml, where the defaults and their reasons live)."""
+
+    sample: int  # features clustered, drawn at random
+    min_cluster_size: int
+    min_samples: int
+    selection: str  # leaf or eom
+    epsilon: float | str  # HDBSCAN's cluster_selection_epsilon, or tree: read from the cluster tree
+    epsilon_quantile: float  # epsilon=tree: the quantile of the tree's split distances
+    refit: bool  # cluster again even where clusters of these settings are saved
+
+    def identity(self, step: int, views: str, seed: int) -> dict:
+        """What saved clusters must have been fitted with to be reused (these settings but refit,
+        the views, the checkpoint step and the seed)."""
+        return {
+            "step": step,
+            "views": views,
+            "sample": int(self.sample),
+            "min_cluster_size": int(self.min_cluster_size),
+            "min_samples": int(self.min_samples),
+            "selection": str(self.selection),
+            "epsilon": self.epsilon if self.epsilon == "tree" else float(self.epsilon),
+            "epsilon_quantile": float(self.epsilon_quantile),
+            "seed": int(seed),
+        }
+
+
+def run_clusters(
+    c: ClusterSettings, path: Path, identity: dict, seed: int, features: Callable[[], np.ndarray]
+) -> InstanceClusters:
+    """A trained run's instance clusters: those saved at `path` with `identity` (unless
+    c.refit), else HDBSCAN on a random subsample of features() (unit features [N, D], computed
+    only then), saved at `path` for the next evaluation or query."""
+    saved = None if c.refit else InstanceClusters.load(path, identity)
+    if saved is not None:
+        log.info("instance clusters reused from %s", path)
+        return saved
+    feats = features()
+    rng = np.random.default_rng(seed)
+    sample = feats[rng.choice(len(feats), min(len(feats), c.sample), replace=False)]
+    epsilon = TreeEpsilon(float(c.epsilon_quantile)) if c.epsilon == "tree" else float(c.epsilon)
+    clusters = fit_clusters(sample, c.min_cluster_size, c.min_samples, c.selection, epsilon, identity)
+    clusters.save(path)
+    log.info(
+        "%d instance clusters (%d levels, selection epsilon %.4f) from %d features -> %s",
+        len(clusters.centres),
+        clusters.levels,
+        clusters.epsilon,
+        len(sample),
+        path,
+    )
+    return clusters

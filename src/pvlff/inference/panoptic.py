@@ -110,17 +110,17 @@ class Denoising:
 
     def __post_init__(self):
         if self.method not in ("majority", "similarity"):
-            raise ValueError(f"denoise must be majority or similarity, got {self.method!r}")
+            raise ValueError(f"denoise.method must be majority or similarity, got {self.method!r}")
         if self.scope not in DENOISE_SCOPES:
-            raise ValueError(f"denoise_scope must be one of {DENOISE_SCOPES}, got {self.scope!r}")
+            raise ValueError(f"denoise.scope must be one of {DENOISE_SCOPES}, got {self.scope!r}")
         if not 0.0 <= self.min_share <= 1.0:
-            raise ValueError(f"denoise_min_share must lie in [0, 1], got {self.min_share}")
+            raise ValueError(f"denoise.min_share must lie in [0, 1], got {self.min_share}")
         if self.stuff_margin_unit not in MARGIN_UNITS:
-            raise ValueError(f"denoise_stuff_margin_unit must be one of {MARGIN_UNITS}, got {self.stuff_margin_unit!r}")
+            raise ValueError(f"denoise.stuff_margin_unit must be one of {MARGIN_UNITS}, got {self.stuff_margin_unit!r}")
         top = 2.0 if self.stuff_margin_unit == "cosine" else 1.0
         if self.stuff_margin is not None and not 0.0 <= self.stuff_margin <= top:
             unit = self.stuff_margin_unit
-            raise ValueError(f"denoise_stuff_margin must be null or a {unit} in [0, {top:g}], got {self.stuff_margin}")
+            raise ValueError(f"denoise.stuff_margin must be null or a {unit} in [0, {top:g}], got {self.stuff_margin}")
 
     def sure_stuff(self, semantic: np.ndarray, similarity: np.ndarray, thing_mask: np.ndarray) -> np.ndarray:
         """[...] bool: the raw stuff elements whose lead [..., G] reaches the stuff margin."""

@@ -1,9 +1,10 @@
-"""The compiled CPU kernels (csrc/), built with torch's C++ extension tooling on first use and
-cached by torch (TORCH_EXTENSIONS_DIR, by default ~/.cache/torch_extensions): later processes
-load the built library in well under a second, and a changed source is rebuilt."""
+"""The compiled CPU kernels (csrc/), built with torch's C++ extension tooling on first use into
+<TORCH_EXTENSIONS_DIR, by default ~/.cache/torch_extensions>/<name>: later processes load the
+built library in well under a second, and a changed source is rebuilt."""
 
 from __future__ import annotations
 
+import fcntl
 import functools
 import os
 import shutil
@@ -23,6 +24,15 @@ class NativeBuildError(RuntimeError):
     """The kernels cannot be built or loaded here (no compiler, a failed build)."""
 
 
+def build_directory() -> Path:
+    """Where the kernels are built: one folder per torch release (a library built against another
+    torch does not load)."""
+    from torch.utils.cpp_extension import get_default_build_root
+
+    name = "pvlff_hash_grid_torch_" + "".join(c if c.isalnum() else "_" for c in torch.__version__)
+    return Path(os.environ.get("TORCH_EXTENSIONS_DIR") or get_default_build_root()) / name
+
+
 @functools.cache
 def hash_grid_kernels():
     """The compiled hash grid module (forward, backward); raises NativeBuildError saying why not."""
@@ -34,9 +44,22 @@ def hash_grid_kernels():
             )
     from torch.utils.cpp_extension import load  # imported on use: it pulls in setuptools
 
-    # one build per torch release: a library built against another torch does not load
-    name = "pvlff_hash_grid_torch_" + "".join(c if c.isalnum() else "_" for c in torch.__version__)
-    try:
-        return load(name=name, sources=[str(SOURCES / "hash_grid.cpp")], extra_cflags=CFLAGS, extra_ldflags=LDFLAGS)
-    except (OSError, RuntimeError, ImportError) as err:
-        raise NativeBuildError(f"building the cpp hash grid from {SOURCES / 'hash_grid.cpp'} failed: {err}") from err
+    build = build_directory()
+    build.mkdir(parents=True, exist_ok=True)
+    # torch guards a build with a plain lock file, which a process killed while building leaves
+    # behind, and every later load then waits for ever; an flock, released when its holder dies,
+    # guards it here, and inside it any lock file left is such a leftover
+    with open(build / ".pvlff-build.lock", "w") as guard:
+        fcntl.flock(guard, fcntl.LOCK_EX)
+        (build / "lock").unlink(missing_ok=True)
+        try:
+            return load(
+                name=build.name,
+                sources=[str(SOURCES / "hash_grid.cpp")],
+                extra_cflags=CFLAGS,
+                extra_ldflags=LDFLAGS,
+                build_directory=str(build),
+            )
+        except (OSError, RuntimeError, ImportError) as err:
+            source = SOURCES / "hash_grid.cpp"
+            raise NativeBuildError(f"building the cpp hash grid from {source} failed: {err}") from err

@@ -1,0 +1,1 @@
+"""Table III and the per-scene tables of a pvlff-train multirun."""
