@@ -151,7 +151,7 @@ def test_evaluation_is_deterministic_and_reuses_the_saved_clusters(run, evaluate
 def test_a_coarser_level_gives_fewer_instances(run, evaluated, tmp_path):
     metrics, _ = evaluated
     coarse = evaluate(eval_config(run, tmp_path, ["panels=false", "points=false", "instance_level=1"]))
-    assert coarse["settings"]["instances"]["level"] == 1
+    assert coarse["settings"]["instance_level"] == 1
     assert 0 < coarse["settings"]["instance_segments"] < metrics["settings"]["instance_segments"]
     assert coarse["miou"] == metrics["miou"]  # raw semantics do not depend on the instances
 

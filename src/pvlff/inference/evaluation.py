@@ -171,6 +171,7 @@ def evaluate(cfg: DictConfig) -> dict:
         "prompts": prompts.words if prompts is not None else None,
         "scored_classes": scored_classes(prompts, scene.classes),
         "instances": OmegaConf.to_container(cfg.instances),
+        "instance_level": cfg.instance_level,
         "instance_clusters": len(clusters.centres) if clusters is not None else 0,
         "instance_epsilon": clusters.epsilon
         if clusters is not None
