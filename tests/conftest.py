@@ -34,6 +34,10 @@ TINY = [
     "model.density_mlp.width=32",
     "model.color_mlp.width=32",
     "model.semantic_mlp.width=32",
+    # the teacher's features themselves: a coded head starts every point at the teacher's mean
+    # feature, and a few dozen steps leave its classes too close for the query tests' thresholds
+    # (the code runs through every stage in test_semantic_code.py)
+    "model.semantic_code_dim=null",
     "model.instance_mlp.width=32",
     "data.rays.images_per_step=2",
     "data.rays.groups_per_image=8",

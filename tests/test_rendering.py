@@ -80,6 +80,7 @@ def test_occupancy_grid_finds_the_surface_and_samples_near_it():
 
 def test_capped_grid_density_spreads_samples_through_the_occupied_cell():
     # a surface in the middle of the cell z in [0.625, 0.6875]: the whole cell reads as occupied
+    torch.manual_seed(0)  # the cell's points are drawn at random: the same draw whatever ran before
     grid = OccupancyGrid(resolution=16, decay=0.95, points_per_cell=4, refresh_fraction=1.0)
     grid.update(lambda p: torch.where(p[:, 2] > 0.656, 500.0, 0.0))
     origins, dirs = torch.tensor([[0.5, 0.5, 0.05]]), torch.tensor([[0.0, 0.0, 1.0]])

@@ -87,13 +87,17 @@ def test_evaluation_queries_and_the_viewer_read_a_coded_field_at_the_teachers_wi
     assert points.semantic.shape == (2000, 384) and points.classes is not None and relevancy is not None
 
 
-def test_a_code_wider_than_the_teacher_is_refused(small_scene_dir, cache_root, tmp_path):
-    with pytest.raises(ValueError, match="semantic_code_dim=9999: must lie in 1..384"):
-        train(
-            training_config(
-                small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=1", "model.semantic_code_dim=9999"]
-            )
-        )
+def test_a_code_not_narrower_than_the_teacher_renders_its_features_and_an_empty_one_is_refused(
+    small_scene_dir, cache_root, tmp_path
+):
+    # a teacher of 384 (or fewer) features under the default code of 32 or a wider one: no code
+    cfg = training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=1", "model.semantic_code_dim=384"])
+    train(cfg)
+    module = PanopticFieldModule.load_from_checkpoint(tmp_path / "checkpoints" / "last.ckpt", weights_only=True)
+    assert not module.coded and module.field.semantic_out_dim == 384
+    assert module.hparams.model["semantic_code_dim"] is None
+    with pytest.raises(ValueError, match="semantic_code_dim=0: must lie in 1..384"):
+        train(training_config(small_scene_dir, cache_root, tmp_path / "zero", ["model.semantic_code_dim=0"]))
 
 
 def test_an_entry_stored_as_codes_holds_the_codes_of_the_full_entry_at_a_share_of_the_disk(

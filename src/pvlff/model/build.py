@@ -22,18 +22,22 @@ def build_module(
     """The module of `cfg` (a train config) for the training views of `scene`."""
     m = cfg.model
     cube = SceneCube.of_scene(scene, scene.split["train"], m.cube_scale, m.bounds_pixel_stride)
-    code = None
-    if m.semantic_code_dim is not None and features is not None:
+    model = OmegaConf.to_container(m, resolve=True)
+    code, k = None, m.semantic_code_dim
+    if k is not None and features is not None and k >= features.shape[2]:
+        log.info("semantic code of %d: not narrower than the teacher's %d, its features rendered", k, features.shape[2])
+        model["semantic_code_dim"] = k = None
+    if k is not None and features is not None:
         fitted = features.code()
-        code = torch.from_numpy(fitted.mean), torch.from_numpy(fitted.axes[: m.semantic_code_dim])
+        code = torch.from_numpy(fitted.mean), torch.from_numpy(fitted.axes[:k])
         log.info(
             "semantic code: %d of %d axes, %.1f%% of the teacher's variance",
-            m.semantic_code_dim,
+            k,
             features.shape[2],
-            100 * fitted.explained(m.semantic_code_dim),
+            100 * fitted.explained(k),
         )
     return PanopticFieldModule(
-        model=OmegaConf.to_container(m, resolve=True),
+        model=model,
         cube_centre=[float(c) for c in cube.centre],
         cube_half=cube.half,
         semantic_dim=features.shape[2] if features is not None else 0,
