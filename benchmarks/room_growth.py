@@ -10,13 +10,15 @@ the second).
 
 Stages: read (the first read: decode, and store the frames where the room is at least
 data.frames.min_mb), read again (the stored frames, memory-mapped, and the scene's fingerprint),
-precompute (the default teachers; the semantic one kept as codes where --code-dim is given),
+precompute (the default teachers, or --teachers; the semantic one kept as codes where --code-dim
+is given),
 train (--steps steps: setup and the steps), view (a process that loads the field, fits the
 clusters and renders and segments one held-out view; `view_s` is that view alone).
 
 Usage: .venv/bin/python benchmarks/room_growth.py [--sizes 80x120x160 200x240x320 ...]
-       [--source room-s0] [--steps 100] [--code-dim 32] [--out outputs/growth]
-Prints a table and writes benchmarks/results/room_growth.json.
+       [--source room-s0] [--steps 100] [--code-dim 32] [--teachers teacher/vl=... ...]
+       [--name room_growth] [--out outputs/growth]
+Prints a table and writes benchmarks/results/<name>.json.
 """
 
 from __future__ import annotations
@@ -98,7 +100,9 @@ def disk_mb(*paths: Path) -> float:
     return round(sum(f.stat().st_size for p in paths for f in Path(p).rglob("*") if f.is_file()) / 2**20, 1)
 
 
-def main(sizes: list[str], source: str, steps: int, code_dim: int | None, out: Path) -> dict:
+def main(
+    sizes: list[str], source: str, steps: int, code_dim: int | None, teachers: list[str], name_of_result: str, out: Path
+) -> dict:
     env = {**os.environ, "PVLFF_OUTPUTS": str(out.resolve())}
     src = read_scene(ROOT / "outputs" / "scenes" / source)
     rows = []
@@ -110,7 +114,7 @@ def main(sizes: list[str], source: str, steps: int, code_dim: int | None, out: P
             write_scene(resampled_room(src, frames, (h, w), name), scene_dir, {"resampled_from": source})
         shutil.rmtree(out / "cache" / name, ignore_errors=True)  # every stage from cold
         shutil.rmtree(out / "cache" / "frames", ignore_errors=True)
-        data = [f"data.scene={name}"]
+        data = [f"data.scene={name}", *teachers]
         code = [f"vl_cache_code_dim={code_dim}"] if code_dim else []
         read = [sys.executable, "-c", READ, str(out.resolve()), name]
         row = {"room": spec, "frames": frames, "pixels": h * w, "scene_mb": disk_mb(scene_dir)}
@@ -128,7 +132,8 @@ def main(sizes: list[str], source: str, steps: int, code_dim: int | None, out: P
         row["view_s"] = float(seconds)
         rows.append(row)
         print_row(row)
-    return write_result("room_growth", {"source": source, "steps": steps, "code_dim": code_dim, "rooms": rows})
+    figures = {"source": source, "steps": steps, "code_dim": code_dim, "teachers": teachers, "rooms": rows}
+    return write_result(name_of_result, figures)
 
 
 READ = """
@@ -169,6 +174,8 @@ if __name__ == "__main__":
     p.add_argument("--source", default="room-s0")
     p.add_argument("--steps", type=int, default=100)
     p.add_argument("--code-dim", type=int, default=None)
+    p.add_argument("--teachers", nargs="*", default=[], help="teacher overrides, e.g. teacher/vl=simulated_lseg")
+    p.add_argument("--name", default="room_growth", help="benchmarks/results/<name>.json")
     p.add_argument("--out", type=Path, default=Path("outputs/growth"))
     a = p.parse_args()
-    main(a.sizes, a.source, a.steps, a.code_dim, a.out)
+    main(a.sizes, a.source, a.steps, a.code_dim, a.teachers, a.name, a.out)

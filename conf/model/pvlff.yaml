@@ -43,8 +43,8 @@ sampling:
   render_importance_samples: 48  # rendering whole views (panels, held-out scores, pvlff-eval)
   render_uniform_samples: 8
   # rendering without gradients (views, held-out scores): the colour head only at samples weighing
-  # at least this (the others add at most 0.002 to a ray's colour on the dev rooms, and a third of
-  # a colour view's time; benchmarks/RESULTS.md); null: at every sample, as published
+  # at least this; on the dev rooms held-out PSNR within 0.003 dB of every sample's, a view 3-29%
+  # faster (benchmarks/colour_floor.py, benchmarks/RESULTS.md); null: at every sample, as published
   render_colour_min_weight: 1.0e-4
   feature_samples: null  # the feature heads' samples per ray, those of highest weight (null: all, as published)
 occupancy:
