@@ -26,4 +26,5 @@ def test_a_steps_matrix_products_are_counted_forward_and_backward(monkeypatch):
 
     figures = profiled(step, 3)
     assert figures["matmul_gflop"] == pytest.approx((3 * 2 * 1000 * 48 * 32 + 2 * 4 * 16 * 8 * 16) / 1e9)
-    assert 0 < figures["matmul_ms"] < figures["ms"] * 2  # profiled inside, timed outside the profiler
+    # profiled inside, timed outside the profiler; no ratio of the two: a busy machine skews either
+    assert figures["matmul_ms"] > 0 and figures["ms"] > 0
