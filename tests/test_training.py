@@ -471,3 +471,12 @@ def test_views_take_the_colour_of_the_samples_that_weigh_and_training_of_every_s
     for key in ("depth", "semantic", "instance"):
         assert torch.equal(every[key], floored[key]), key
     assert torch.equal(render(0.2, grad=True)["rgb"], render(None, grad=True)["rgb"])  # training: every sample
+
+
+def test_the_held_out_scores_take_at_most_heldout_views_test_views(small_scene_dir, cache_root, small_scene, tmp_path):
+    assert len(small_scene.split["test"]) > 1
+    for most, run in (("1", "one"), ("null", "all")):
+        overrides = ["trainer.max_steps=2", f"heldout_views={most}"]
+        train(training_config(small_scene_dir, cache_root, tmp_path / run, overrides))
+    saved = {run: json.loads((tmp_path / run / "metrics.json").read_text()) for run in ("one", "all")}
+    assert saved["one"]["views"] == 1 and saved["all"]["views"] == len(small_scene.split["test"])

@@ -9,6 +9,7 @@ import os
 from pathlib import Path
 
 import lightning as L
+import numpy as np
 from hydra.utils import instantiate
 from lightning.pytorch.accelerators import CPUAccelerator
 from lightning.pytorch.loggers import WandbLogger
@@ -33,10 +34,13 @@ from pvlff.viz.metrics_table import reconstruction_line
 log = logging.getLogger(__name__)
 
 
-def held_out_scores(module: PanopticFieldModule, scene: Scene, chunk: int) -> dict:
-    """Mean PSNR (dB) and depth error (m; None without depth) over the scene's test views."""
+def held_out_scores(module: PanopticFieldModule, scene: Scene, chunk: int, most: int | None) -> dict:
+    """Mean PSNR (dB) and depth error (m; None without depth) over the scene's test views, or over
+    `most` of them evenly spaced."""
     module.eval()
     frames = scene.split["test"]
+    if most is not None and len(frames) > most:
+        frames = frames[np.linspace(0, len(frames) - 1, most).round().astype(int)]
     renders = (module.render_image(int(f), scene.image_size, chunk, features=False) for f in frames)
     return reconstruction_scores(scene, frames, renders)
 
@@ -138,7 +142,7 @@ def train(cfg: DictConfig) -> dict:
         # (the same samples, bit for bit): its PSNR and depth error are theirs, without a second pass
         scores = dict(evaluation["reconstruction"])
     else:
-        scores = held_out_scores(module, scene, cfg.chunk)
+        scores = held_out_scores(module, scene, cfg.chunk, cfg.heldout_views)
     scores["steps"] = int(trainer.global_step)
     if evaluation is not None:
         scores["eval"] = evaluation
