@@ -29,7 +29,7 @@ teacher_caches:  # teacher entries the run reads that cache_root lacks
   preview_frames: 4  # frames shown in a computed entry's preview.png (precompute.yaml's preview_frames)
 chunk: 2048  # rays per forward pass where whole views are rendered (held-out scores, panels), as pvlff-eval's chunk
 # the held-out scores at the end of training over at most this many test views, evenly spaced; a
-# Replica sequence holds 225, over an hour at 640x480 on 2 cores (benchmarks/RESULTS.md); null: every one
+# Replica sequence holds 225, about an hour at 640x480 on 2 cores by a 480x320 view's 9.6 s (an estimate, benchmarks/RESULTS.md); null: every one
 heldout_views: null
 evaluate_after: false  # true: run pvlff-eval on this run when training ends (into <run>/eval/), with the eval settings of when it started (a wrong one fails before the first step)
 eval_overrides: []  # pvlff-eval settings for that, e.g. "eval_overrides=['panels=false','instances.sample=10000']"

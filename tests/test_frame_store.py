@@ -84,7 +84,8 @@ def test_a_write_that_fails_leaves_no_store_and_the_next_read_makes_it(scene_cop
         if saved:
             raise KeyboardInterrupt  # killed after the first array
         saved.append(path)
-        np.lib.format.write_array(open(path, "wb"), np.asanyarray(array))
+        with open(path, "wb") as file:
+            np.lib.format.write_array(file, np.asanyarray(array))
 
     monkeypatch.setattr(frame_store.np, "save", save_then_die)
     with pytest.raises(KeyboardInterrupt):
