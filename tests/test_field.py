@@ -19,8 +19,9 @@ def _field(
     torch.manual_seed(0)
     small = {"width": 16, "hidden_layers": 1}
     hhe_2 = _hhe() if feature_hhe else None
+    code_head = {"width": 8, "hidden_layers": 1}
     return PanopticField(
-        _hhe(), hhe_2, 15, small, small, semantic_dim, code_dim, small, instance_dim, small, decoupling
+        _hhe(), hhe_2, 15, small, small, semantic_dim, code_dim, small, code_head, instance_dim, small, decoupling
     )
 
 
@@ -41,12 +42,12 @@ def test_every_table_row_builds_with_the_right_heads(feature_hhe, decoupling, se
     out = field(x, d)
     assert out["sigma"].shape == (10,) and (out["sigma"] > 0).all()
     assert out["rgb"].shape == (10, 3) and ((out["rgb"] > 0) & (out["rgb"] < 1)).all()
-    assert ("semantic_in" in out) == (semantic_dim > 0) and ("instance" in out) == (instance_dim > 0)
+    assert ("semantic_in" in out) == (semantic_dim > 0) and ("instance_in" in out) == (instance_dim > 0)
     if semantic_dim:
         assert out["semantic_in"].shape == (10, field.semantic_in_dim)
         assert field.semantic(out["semantic_in"]).shape == (10, semantic_dim)
     if instance_dim:
-        assert out["instance"].shape == (10, instance_dim)
+        assert field.instance(out["instance_in"]).shape == (10, instance_dim)
     assert (field.hhe_2 is not None) == feature_hhe
 
 
@@ -54,6 +55,8 @@ def test_a_coded_semantic_head_outputs_its_code_width():
     field = _field(True, True, 384, 8, code_dim=12)
     out = field(torch.rand(5, 3), torch.nn.functional.normalize(torch.randn(5, 3), dim=-1))
     assert field.semantic(out["semantic_in"]).shape == (5, 12) and field.semantic_dim == 384
+    assert field.semantic[0].out_features == 8  # the code's own head, narrower than the teacher's width's
+    assert _field(True, True, 384, 8).semantic[0].out_features == 16
 
 
 def test_decoupled_semantics_read_the_reconstruction_branch_and_instances_the_feature_branch():
@@ -61,7 +64,7 @@ def test_decoupled_semantics_read_the_reconstruction_branch_and_instances_the_fe
     x, d = torch.rand(6, 3), torch.nn.functional.normalize(torch.randn(6, 3), dim=-1)
     out = field(x, d)
     field.zero_grad()
-    out["instance"].sum().backward(retain_graph=True)
+    field.instance(out["instance_in"]).sum().backward(retain_graph=True)
     assert field.hhe_1.grid.table.grad is None and field.hhe_2.grid.table.grad.abs().sum() > 0
     field.zero_grad()
     field.semantic(out["semantic_in"]).sum().backward()

@@ -78,14 +78,14 @@ def test_ema_copy_follows_slowly_and_only_the_parts_it_follows():
     assert not any(p.requires_grad for p in ema.parameters())
 
 
-def test_the_instance_branch_names_what_instance_features_reads():
+def test_the_instance_branch_names_what_the_instance_head_reads():
     for feature_hhe in (True, False):
         overrides = [*TINY, f"model.feature_hhe={feature_hhe}", f"model.feature_decoupling={feature_hhe}"]
         model = compose_config("train", overrides).model
         field = build_field(model, 2.0, 4)
         x = torch.rand(5, 3)
         names, params = zip(*field.named_parameters(), strict=True)
-        grads = torch.autograd.grad(field.instance_features(x).sum(), params, allow_unused=True)
+        grads = torch.autograd.grad(field.instance(field.instance_trunk(x)).sum(), params, allow_unused=True)
         used = {n for n, g in zip(names, grads, strict=True) if g is not None}
         assert {n.split(".")[0] for n in used} == set(field.instance_branch)
 

@@ -81,6 +81,48 @@ def test_feature_heads_read_the_samples_of_highest_weight(small_scene_dir, cache
         torch.testing.assert_close(plain[key], every[key])
 
 
+def test_a_deferred_instance_head_decodes_the_composited_trunk(small_scene_dir, cache_root, tmp_path, small_scene):
+    def module_of(rendering):
+        cfg = training_config(small_scene_dir, cache_root, tmp_path, [f"model.instance_rendering={rendering}"])
+        torch.manual_seed(0)
+        fp = scene_fingerprint(small_scene)
+        return build_module(cfg, small_scene, fp, *open_teachers(cfg, small_scene, fp))
+
+    uv = torch.rand(40, 2) * torch.tensor(small_scene.image_size[::-1], dtype=torch.float32)
+    frame = {"frame": torch.zeros(40, dtype=torch.long), "uv": uv}
+    out = {}
+    for rendering in ("per_sample", "deferred"):
+        module = module_of(rendering).eval()
+        with torch.no_grad():
+            out[rendering] = module.render_rays(*module.rays_of(frame))
+            trunk = module.field.instance_trunk(out[rendering]["points"].reshape(-1, 3)).view(
+                40, -1, module.field.hhe_2.out_dim
+            )
+            composited = (out[rendering]["weights"][..., None] * trunk).sum(1)
+            per_sample = module.field.instance(trunk.flatten(0, 1)).view(40, trunk.shape[1], -1)
+        by_hand = {
+            "deferred": module.field.instance(composited),
+            "per_sample": (out[rendering]["weights"][..., None] * per_sample).sum(1),
+        }[rendering]
+        torch.testing.assert_close(out[rendering]["instance"], torch.nn.functional.normalize(by_hand, dim=-1))
+    torch.testing.assert_close(out["deferred"]["rgb"], out["per_sample"]["rgb"])  # only F_I differs
+    assert not torch.allclose(out["deferred"]["instance"], out["per_sample"]["instance"])
+    # slow-center's EMA branch decodes its anchors the same way: a deferred run trains and resumes
+    scores = train(
+        training_config(
+            small_scene_dir, cache_root, tmp_path / "run", ["trainer.max_steps=10", "model.instance_rendering=deferred"]
+        )
+    )
+    assert scores["steps"] == 10 and np.isfinite(scores["psnr"])
+
+
+def test_an_unknown_feature_rendering_is_refused(small_scene_dir, cache_root, tmp_path, small_scene):
+    cfg = training_config(small_scene_dir, cache_root, tmp_path, ["model.instance_rendering=bogus"])
+    fp = scene_fingerprint(small_scene)
+    with pytest.raises(ValueError, match="instance_rendering must be per_sample or deferred, got 'bogus'"):
+        build_module(cfg, small_scene, fp, *open_teachers(cfg, small_scene, fp))
+
+
 def test_resume_continues_the_same_schedule(small_scene_dir, cache_root, tmp_path):
     common = ["trainer.max_steps=12", "model.scheduler.step_size=5", "callbacks.checkpoint.every_n_train_steps=6"]
     train(training_config(small_scene_dir, cache_root, tmp_path / "whole", common))

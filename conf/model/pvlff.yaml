@@ -19,7 +19,8 @@ geo_feat_dim: 15
 instance_dim: 8
 density_mlp: {width: 128, hidden_layers: 2}
 color_mlp: {width: 128, hidden_layers: 2}
-semantic_mlp: {width: 512, hidden_layers: 2}
+semantic_mlp: {width: 512, hidden_layers: 2}  # F_S at the teacher's width (semantic_code_dim null)
+semantic_code_mlp: {width: 512, hidden_layers: 2}  # the head of a code (semantic_code_dim set)
 instance_mlp: {width: 128, hidden_layers: 2}
 # the semantic head renders this many principal coordinates of the scene's teacher features,
 # decoded to its width (data_modules.semantic_code); null: the teacher's features themselves
@@ -28,6 +29,7 @@ instance_mlp: {width: 128, hidden_layers: 2}
 # 12% shorter (benchmarks/RESULTS.md)
 semantic_code_dim: 32
 semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
+instance_rendering: per_sample  # the same choice for F_I: per_sample (the paper) or deferred (the trunk composited)
 background: 1.0  # white, as published
 sampling:
   min_near: 0.05

@@ -92,6 +92,7 @@ class PanopticField(nn.Module):
         semantic_dim: int,
         semantic_code_dim: int | None,
         semantic_mlp: dict,
+        semantic_code_mlp: dict,
         instance_dim: int,
         instance_mlp: dict,
         feature_decoupling: bool,
@@ -116,8 +117,9 @@ class PanopticField(nn.Module):
                 "width, or be null (the teacher's features themselves)"
             )
         self.semantic_out_dim = semantic_code_dim or semantic_dim
+        head = semantic_mlp if semantic_code_dim is None else semantic_code_mlp
         self.semantic = (
-            mlp(self.semantic_in_dim, semantic_mlp["width"], semantic_mlp["hidden_layers"], self.semantic_out_dim)
+            mlp(self.semantic_in_dim, head["width"], head["hidden_layers"], self.semantic_out_dim)
             if semantic_dim > 0
             else None
         )
@@ -135,32 +137,32 @@ class PanopticField(nn.Module):
 
     @property
     def instance_branch(self) -> tuple[str, ...]:
-        """The submodules that `instance_features` reads."""
+        """The submodules that `instance_trunk` and the instance head read."""
         return ("hhe_2", "instance") if self.feature_hhe else ("hhe_1", "density", "instance")
 
-    def instance_features(self, x: torch.Tensor) -> torch.Tensor:
-        """Unnormalised instance features [N, instance_dim] at normalised points x [N, 3]."""
-        trunk = self.hhe_2(x) if self.feature_hhe else self.geometry(x)[1]
-        return self.instance(trunk)
+    def instance_trunk(self, x: torch.Tensor) -> torch.Tensor:
+        """What the instance head decodes [N, T] at normalised points x [N, 3]: HHE_2's encoding,
+        or F_G without a feature HHE."""
+        return self.hhe_2(x) if self.feature_hhe else self.geometry(x)[1]
 
     def colour(self, dirs: torch.Tensor, geo: torch.Tensor) -> torch.Tensor:
         """Colour [N, 3] seen along unit directions dirs [N, 3] at points of F_G geo [N, G]."""
         return torch.sigmoid(self.color(torch.cat([spherical_harmonics(dirs), geo], -1)))
 
     def features(self, x: torch.Tensor, geo: torch.Tensor) -> dict[str, torch.Tensor]:
-        """The feature heads at normalised points x [N, 3] with their F_G [N, G]: semantic_in
-        [N, semantic_in_dim] (what the semantic head decodes, per sample or after compositing) and
-        instance [N, instance_dim] (unnormalised), each where its head exists."""
+        """What the feature heads decode at normalised points x [N, 3] with their F_G [N, G]:
+        semantic_in [N, semantic_in_dim] and instance_in [N, T], each where its head exists (the
+        heads decode them per sample or after compositing: PanopticFieldModule)."""
         trunk = self.hhe_2(x) if self.feature_hhe else geo
         out = {}
         if self.semantic is not None:
             out["semantic_in"] = trunk if self.semantic_on_trunk else geo
         if self.instance is not None:
-            out["instance"] = self.instance(trunk)
+            out["instance_in"] = trunk
         return out
 
     def forward(self, x: torch.Tensor, dirs: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Every output at every point: sigma, rgb, and the feature heads' (see `features`)."""
+        """Every output at every point: sigma, rgb, and the feature heads' inputs (see `features`)."""
         sigma, geo = self.geometry(x)
         return {"sigma": sigma, "rgb": self.colour(dirs, geo), **self.features(x, geo)}
 
@@ -185,6 +187,7 @@ def build_field(model: dict, cube_side: float, semantic_dim: int) -> PanopticFie
         semantic_dim=semantic_dim,
         semantic_code_dim=model.get("semantic_code_dim") if semantic_dim > 0 else None,  # none in older checkpoints
         semantic_mlp=model["semantic_mlp"],
+        semantic_code_mlp=model.get("semantic_code_mlp", model["semantic_mlp"]),  # older checkpoints: one head
         instance_dim=model["instance_dim"] if model["instance_feature"] else 0,
         instance_mlp=model["instance_mlp"],
         feature_decoupling=model["feature_decoupling"],

@@ -15,6 +15,8 @@ from pvlff.model.rendering import camera_rays, composite, midpoints, render_weig
 from pvlff.model.settings import LossSettings, SamplingSettings, SlowCenterSettings, from_mapping
 from pvlff.model.slow_center import EmaCopy, MaskCentres
 
+RENDERINGS = ("per_sample", "deferred")  # how a feature head meets the compositing
+
 
 class PanopticFieldModule(LightningModule):
     """Every constructor argument but the cameras is a plain value saved as a hyperparameter, so
@@ -37,8 +39,14 @@ class PanopticFieldModule(LightningModule):
     ):
         super().__init__()
         self.save_hyperparameters(ignore=["intrinsics", "ray_transform", "poses", "semantic_code"])
-        if model["semantic_rendering"] not in ("per_sample", "deferred"):
-            raise ValueError(f"semantic_rendering must be per_sample or deferred, got {model['semantic_rendering']!r}")
+        # checkpoints older than the deferred instance head decoded F_I at every sample
+        self.instance_rendering = model.get("instance_rendering", "per_sample")
+        for key, value in (
+            ("semantic_rendering", model["semantic_rendering"]),
+            ("instance_rendering", self.instance_rendering),
+        ):
+            if value not in RENDERINGS:
+                raise ValueError(f"{key} must be per_sample or deferred, got {value!r}")
         self.cube = SceneCube(np.asarray(cube_centre, dtype=np.float64), float(cube_half))
         self.field = build_field(model, 2 * self.cube.half, semantic_dim)
         self.occupancy = instantiate(model["occupancy"])
@@ -133,12 +141,22 @@ class PanopticFieldModule(LightningModule):
                 result["semantic"] = composite(weights, per_sample.view(r, k, -1))
             else:  # deferred: composite the head's input, decode once per ray
                 result["semantic"] = self.semantic_features(self.field.semantic(composite(weights, sem_in)))
-        if "instance" in out:
+        if "instance_in" in out:
             # without the density gradient, the contrastive loss cannot bend the geometry (and F_G,
             # which F_S decodes) to separate the masks: F_I learns on the surfaces as they are
             inst_weights = weights if self.instance_density_gradient else weights.detach()
-            result["instance"] = F.normalize(composite(inst_weights, out["instance"].view(r, k, -1)), dim=-1)
+            trunk = out["instance_in"].view(r, k, -1)
+            result["instance"] = F.normalize(self._instance(self.field, inst_weights, trunk), dim=-1)
         return result
+
+    def _instance(self, field, weights: torch.Tensor, trunk: torch.Tensor) -> torch.Tensor:
+        """F_I [R, D] (unnormalised) of rays whose K samples have weights [R, K] and instance
+        trunks [R, K, T], decoded by `field` (the live one or its EMA copy): per sample, then
+        composited (the paper), or deferred (the trunk composited, decoded once per ray)."""
+        r, k, t = trunk.shape
+        if self.instance_rendering == "deferred":
+            return field.instance(composite(weights, trunk))
+        return composite(weights, field.instance(trunk.reshape(r * k, t)).view(r, k, -1))
 
     def _colour(self, dirs: torch.Tensor, geo: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
         """Colour [N, 3] of samples seen along dirs [N, 3] with F_G [N, G] and weights [N]: without
@@ -189,8 +207,8 @@ class PanopticFieldModule(LightningModule):
             piece = {}
             if "semantic_in" in out:
                 piece["semantic"] = self.semantic_features(self.field.semantic(out["semantic_in"]))
-            if "instance" in out:
-                piece["instance"] = F.normalize(out["instance"], dim=-1)
+            if "instance_in" in out:
+                piece["instance"] = F.normalize(self.field.instance(out["instance_in"]), dim=-1)
             pieces.append(piece)
         return {k: torch.cat([p[k] for p in pieces]).cpu() for k in pieces[0]}
 
@@ -235,8 +253,8 @@ class PanopticFieldModule(LightningModule):
             with torch.no_grad():  # the EMA branch on the anchors' own samples, composited with their weights
                 weights = out["weights"].view(-1, g, out["weights"].shape[-1])[real, 0]
                 pts = out["points"].view(-1, g, *out["points"].shape[1:])[real, 0]
-                ema_feats = self.ema.module.instance_features(pts.reshape(-1, 3)).view(*pts.shape[:2], -1)
-                ema_anchor = composite(weights, ema_feats)
+                ema_trunk = self.ema.module.instance_trunk(pts.reshape(-1, 3)).view(*pts.shape[:2], -1)
+                ema_anchor = self._instance(self.ema.module, weights, ema_trunk)
             centre, seen = self.centres.lookup(ids[real])
             if seen.any():
                 loss = loss + self.slow_cfg.weight * slow_center_loss(anchors[seen], centre[seen])
