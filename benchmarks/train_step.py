@@ -3,10 +3,12 @@ hash encodings, MLPs, rendering (weights and compositing) and losses, forward an
 the step without slow-center; samples per ray and peak RAM.
 
 Usage: .venv/bin/python benchmarks/train_step.py [--variants "model.semantic_code_dim=32" ...]
-[--name NAME] [hydra overrides for pvlff-train ...] (default: experiment=builtin_cpu on
-outputs/scenes/room-s0 with its precomputed teachers); each variant (dotted settings, space
-separated) also times the whole step with those settings, side by side in this process,
-interleaved over a few rounds. Prints a table and writes benchmarks/results/<NAME, default train_step>.json.
+[--rounds 3] [--repeats 10] [--name NAME] [hydra overrides for pvlff-train ...] (default:
+experiment=builtin_cpu on outputs/scenes/room-s0 with its precomputed teachers); each variant
+(dotted settings, space separated) also times the whole step with those settings, side by side in
+this process, interleaved: `rounds` rounds of `repeats` steps each, the median round (many short
+rounds follow a machine whose speed drifts). Prints a table and writes
+benchmarks/results/<NAME, default train_step>.json.
 """
 
 from __future__ import annotations
@@ -68,21 +70,20 @@ def step_builder(overrides: list[str]):
     return cfg, training_step
 
 
-def main(overrides: list[str], variants: list[str], name: str) -> dict:
+def main(overrides: list[str], variants: list[str], name: str, rounds: int, repeats: int) -> dict:
     cfg, training_step = step_builder(overrides)
     rng = np.random.default_rng(0)
     module, sampler, step = training_step(cfg, rng)
     field = module.field
-    repeats = 10
-    # the step, and with each variant's settings interleaved with it (the median of 3 rounds)
+    # the step, and with each variant's settings interleaved with it (the median round)
     steps = {"step": step}
     for v in variants:
         steps[f"step, {v}"] = training_step(OmegaConf.merge(cfg, OmegaConf.from_dotlist(v.split())), rng)[2]
-    rounds = {k: [] for k in steps}
-    for _ in range(3 if variants else 1):
+    by_round = {k: [] for k in steps}
+    for _ in range(rounds if variants else 1):
         for k, fn in steps.items():
-            rounds[k].append(timed(fn, repeats))
-    parts = {k: float(np.median(v)) for k, v in rounds.items()}
+            by_round[k].append(timed(fn, repeats))
+    parts = {k: float(np.median(v)) for k, v in by_round.items()}
     # slow-center's cost: the EMA branch on the anchors, the centres, the EMA update
     no_slow = cfg.copy()
     no_slow.model.slow_center.enabled = False
@@ -128,6 +129,8 @@ def main(overrides: list[str], variants: list[str], name: str) -> dict:
         "samples_per_ray": samples,
         "feature_samples_per_ray": len(feature_x) // rays,
         "ms": {k: round(v, 1) for k, v in parts.items()},
+        "rounds": {"rounds": len(by_round["step"]), "steps_each": repeats},
+        "step_rounds_ms": {k: [round(x, 1) for x in v] for k, v in by_round.items()},
         "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
     }
     print(
@@ -143,6 +146,8 @@ def main(overrides: list[str], variants: list[str], name: str) -> dict:
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--variants", nargs="*", default=[], help='e.g. "model.semantic_code_dim=32"')
+    parser.add_argument("--rounds", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=10, help="steps a round")
     parser.add_argument("--name", default="train_step")
     args, hydra_overrides = parser.parse_known_args()
-    main(hydra_overrides, args.variants, args.name)
+    main(hydra_overrides, args.variants, args.name, args.rounds, args.repeats)
