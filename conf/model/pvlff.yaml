@@ -20,7 +20,8 @@ instance_dim: 8
 density_mlp: {width: 128, hidden_layers: 2}
 color_mlp: {width: 128, hidden_layers: 2}
 semantic_mlp: {width: 512, hidden_layers: 2}  # F_S at the teacher's width (semantic_code_dim null)
-semantic_code_mlp: {width: 512, hidden_layers: 2}  # the head of a code (semantic_code_dim set)
+# the head of a code (semantic_code_dim set); 128 wide makes a step 14% shorter (benchmarks/RESULTS.md)
+semantic_code_mlp: {width: 512, hidden_layers: 2}
 instance_mlp: {width: 128, hidden_layers: 2}
 # the semantic head renders this many principal coordinates of the scene's teacher features,
 # decoded to its width (data_modules.semantic_code); null: the teacher's features themselves
@@ -29,7 +30,10 @@ instance_mlp: {width: 128, hidden_layers: 2}
 # 12% shorter (benchmarks/RESULTS.md)
 semantic_code_dim: 32
 semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
-instance_rendering: per_sample  # the same choice for F_I: per_sample (the paper) or deferred (the trunk composited)
+# the same choice for F_I: per_sample (the paper) or deferred (the trunk composited, decoded once
+# per ray); deferred with a code head of 128: a step 0.72x the published head's, PQ^scene 2.5 and
+# mCov 4.0 lower on the dev rooms (benchmarks/RESULTS.md)
+instance_rendering: per_sample
 background: 1.0  # white, as published
 sampling:
   min_near: 0.05
