@@ -20,7 +20,8 @@ instance_dim: 8
 density_mlp: {width: 128, hidden_layers: 2}
 color_mlp: {width: 128, hidden_layers: 2}
 semantic_mlp: {width: 512, hidden_layers: 2}  # F_S at the teacher's width (semantic_code_dim null)
-# the head of a code (semantic_code_dim set); 128 wide makes a step 14% shorter (benchmarks/RESULTS.md)
+# the head of a code (semantic_code_dim set); 128 wide makes a step 14% shorter and cost 0.9 mIoU
+# on the dev rooms (benchmarks/RESULTS.md)
 semantic_code_mlp: {width: 512, hidden_layers: 2}
 instance_mlp: {width: 128, hidden_layers: 2}
 # the semantic head renders this many principal coordinates of the scene's teacher features,
