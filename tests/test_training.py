@@ -19,6 +19,7 @@ from lightning import Callback
 
 from conftest import TINY, assert_same_weights, training_config
 from data_modules.camera import pixel_rays
+from data_modules.ray_batches import RayBatchSampler, RaySettings
 from data_modules.teacher_cache import CacheError, scene_fingerprint
 from pvlff.model.build import build_module, open_teachers
 from pvlff.model.module import PanopticFieldModule
@@ -82,17 +83,19 @@ def test_feature_heads_read_the_samples_of_highest_weight(small_scene_dir, cache
 
 
 def test_a_deferred_instance_head_decodes_the_composited_trunk(small_scene_dir, cache_root, tmp_path, small_scene):
+    fp = scene_fingerprint(small_scene)
+
     def module_of(rendering):
         cfg = training_config(small_scene_dir, cache_root, tmp_path, [f"model.instance_rendering={rendering}"])
         torch.manual_seed(0)
-        fp = scene_fingerprint(small_scene)
-        return build_module(cfg, small_scene, fp, *open_teachers(cfg, small_scene, fp))
+        teachers = open_teachers(cfg, small_scene, fp)
+        return build_module(cfg, small_scene, fp, *teachers), cfg, teachers
 
     uv = torch.rand(40, 2) * torch.tensor(small_scene.image_size[::-1], dtype=torch.float32)
     frame = {"frame": torch.zeros(40, dtype=torch.long), "uv": uv}
     out = {}
     for rendering in ("per_sample", "deferred"):
-        module = module_of(rendering).eval()
+        module = module_of(rendering)[0].eval()
         with torch.no_grad():
             out[rendering] = module.render_rays(*module.rays_of(frame))
             trunk = module.field.instance_trunk(out[rendering]["points"].reshape(-1, 3)).view(
@@ -107,13 +110,23 @@ def test_a_deferred_instance_head_decodes_the_composited_trunk(small_scene_dir, 
         torch.testing.assert_close(out[rendering]["instance"], torch.nn.functional.normalize(by_hand, dim=-1))
     torch.testing.assert_close(out["deferred"]["rgb"], out["per_sample"]["rgb"])  # only F_I differs
     assert not torch.allclose(out["deferred"]["instance"], out["per_sample"]["instance"])
-    # slow-center's EMA branch decodes its anchors the same way: a deferred run trains and resumes
-    scores = train(
-        training_config(
-            small_scene_dir, cache_root, tmp_path / "run", ["trainer.max_steps=10", "model.instance_rendering=deferred"]
+    # slow-center's EMA branch decodes its anchors the same way: a row a ray, or a row a sample
+    for rendering in ("per_sample", "deferred"):
+        module, cfg, (features, masks) = module_of(rendering)
+        module.train().log = lambda *args, **kwargs: None  # no trainer here
+        sampler = RayBatchSampler(
+            small_scene, features, masks, RaySettings(**cfg.data.rays), small_scene.split["train"], fp
         )
-    )
-    assert scores["steps"] == 10 and np.isfinite(scores["psnr"])
+        rows = []
+        module.ema.module.instance.register_forward_hook(
+            lambda head, args, result, seen=rows: seen.append(len(args[0]))
+        )
+        batch = sampler.sample(np.random.default_rng(0))
+        module.training_step(batch, 0)
+        dense = module.sampling.dense_samples  # the warm-up's samples per ray
+        k = min(dense, module.sampling.feature_samples or dense)
+        anchors = int((batch["mask_id"] >= 0).sum())
+        assert rows == [anchors if rendering == "deferred" else anchors * k]
 
 
 def test_an_unknown_feature_rendering_is_refused(small_scene_dir, cache_root, tmp_path, small_scene):
