@@ -10,8 +10,9 @@
   share of masks that merge two objects, leak into a neighbour, or lie on stuff or clutter.
 
 Usage: .venv/bin/python benchmarks/stand_in_teachers.py [scene folder ...] [--vl NAME ...]
-[--instance NAME ...] (default: the dev rooms outputs/scenes/room-s{0,1,2}, made by
-`pvlff-generate seed=N`). Prints a table, writes benchmarks/results/stand_in_teachers.json.
+[--instance NAME ...] [--overrides teacher.instance.KEY=VALUE ...] [--name NAME] (default: the dev
+rooms outputs/scenes/room-s{0,1,2}, made by `pvlff-generate seed=N`). Prints a table, writes
+benchmarks/results/<name>.json (stand_in_teachers.json by default, the frozen calibration).
 """
 
 from __future__ import annotations
@@ -36,9 +37,9 @@ NEIGHBOUR_DEG = 30.0  # views this close in viewing direction are neighbours
 DEPTH_TOLERANCE = 0.05  # metres: a reprojected point is seen by the other view within this
 
 
-def teacher(role: str, option: str):
+def teacher(role: str, option: str, overrides: list[str]):
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
-        cfg = compose(config_name="precompute", overrides=[f"teacher/{role}={option}"])
+        cfg = compose(config_name="precompute", overrides=[f"teacher/{role}={option}", *overrides])
     return instantiate(cfg.teacher[role])
 
 
@@ -137,15 +138,16 @@ def mask_row(scene, model) -> dict:
     }
 
 
-def main(scenes: list[Path], vl: list[str], instance: list[str]) -> dict:
+def main(scenes: list[Path], vl: list[str], instance: list[str], overrides: list[str], name: str) -> dict:
     rows = []
     for path in scenes:
         scene = read_scene(path)
         for option in vl:
-            rows.append({"scene": scene.name, "teacher": option, **vl_row(scene, teacher("vl", option))})
+            rows.append({"scene": scene.name, "teacher": option, **vl_row(scene, teacher("vl", option, overrides))})
             print(rows[-1], flush=True)
         for option in instance:
-            rows.append({"scene": scene.name, "teacher": option, **mask_row(scene, teacher("instance", option))})
+            row = mask_row(scene, teacher("instance", option, overrides))
+            rows.append({"scene": scene.name, "teacher": option, **row})
             print(rows[-1], flush=True)
     means = {}
     for option in [*vl, *instance]:
@@ -155,7 +157,8 @@ def main(scenes: list[Path], vl: list[str], instance: list[str]) -> dict:
     print(f"\n{'teacher':<18}" + "  ".join(f"{k}" for k in ("mean over rooms",)))
     for option, m in means.items():
         print(f"{option:<18}" + ", ".join(f"{k} {v}" for k, v in m.items()))
-    return write_result("stand_in_teachers", {"scenes": [str(s) for s in scenes], "rows": rows, "means": means})
+    figures = {"scenes": [str(s) for s in scenes], "overrides": overrides, "rows": rows, "means": means}
+    return write_result(name, figures)
 
 
 if __name__ == "__main__":
@@ -163,5 +166,7 @@ if __name__ == "__main__":
     parser.add_argument("scenes", nargs="*", type=Path, default=DEV_ROOMS)
     parser.add_argument("--vl", nargs="*", default=["simulated_lseg", "realistic_lseg"])
     parser.add_argument("--instance", nargs="*", default=["simulated_sam", "realistic_sam"])
+    parser.add_argument("--overrides", nargs="*", default=[], help="precompute overrides (teacher.instance.KEY=VALUE)")
+    parser.add_argument("--name", default="stand_in_teachers", help="the results file's name")
     args = parser.parse_args()
-    main(args.scenes, args.vl, args.instance)
+    main(args.scenes, args.vl, args.instance, args.overrides, args.name)
