@@ -197,6 +197,9 @@ def run_split(
 ) -> dict:  # fmt: skip
     """Every room of `split` (or those named in `only`, e.g. room-s0) at every seed, then the table."""
     rooms = OmegaConf.to_container(OmegaConf.load(SUITE / f"{split}.yaml"))["rooms"]
+    unknown = sorted(set(only) - {f"{r['name']}-s{r['seed']}" for r in rooms})
+    if unknown:  # also what an override written without `--` after --rooms becomes
+        raise SystemExit(f"--rooms: {unknown} not in conf/suite/{split}.yaml (pvlff-train overrides go after --)")
     rooms = [r for r in rooms if not only or f"{r['name']}-s{r['seed']}" in only]
     out = Path(os.environ.get("PVLFF_OUTPUTS", "outputs")) / "suite" / tag
     rows = []

@@ -102,3 +102,9 @@ def test_the_evaluation_overrides_reach_both_the_first_evaluation_and_a_reevalua
     suite.run_room(room, 0, tmp_path, [], ["protocol=pvlff"], reevaluate=True)
     again = calls[-1]
     assert again[0].endswith("pvlff-eval") and again[-1] == "protocol=pvlff" and f"run_dir={tmp_path}" in again
+
+
+def test_a_room_not_in_the_split_is_refused_before_anything_runs(suite, monkeypatch):
+    monkeypatch.setattr(suite, "run_room", lambda *a, **k: pytest.fail("a room ran"))
+    with pytest.raises(SystemExit, match=r"teacher/instance=rgbd.*not in conf/suite/dev.yaml.*after --"):
+        suite.run_split("dev", [0], "t", [], [], ["room-s0", "teacher/instance=rgbd"], reevaluate=False)
