@@ -22,24 +22,16 @@ from results_file import write_result
 from pvlff.config import config_dir
 from pvlff.inference.clustering import clusters_file
 from pvlff.inference.evaluation import clusters_of, render_views
+from pvlff.inference.metrics import best_instance_matches
 from pvlff.inference.trained_run import load_field
 
 FRACTION = 0.7  # of the object a cluster holds (recall) or of the cluster that is the object (precision)
 
 
-def best_covers(segments: np.ndarray, gt: np.ndarray) -> np.ndarray:
-    """[G, 3] (IoU, precision, recall) of the best-IoU segment of each GT instance; segments and
-    gt [N] ids, gt -1 where no thing instance."""
-    sizes = dict(zip(*np.unique(segments, return_counts=True), strict=True))
-    rows = []
-    for g in np.unique(gt[gt >= 0]):
-        inside = gt == g
-        ids, inter = np.unique(segments[inside], return_counts=True)
-        size = np.array([sizes[i] for i in ids])
-        iou = inter / (inside.sum() + size - inter)
-        b = int(iou.argmax())
-        rows.append((iou[b], inter[b] / size[b], inter[b] / inside.sum()))
-    return np.array(rows).reshape(-1, 3)
+def kinds(precision: np.ndarray, recall: np.ndarray) -> dict[str, np.ndarray]:
+    """[G] bool of each kind for the best clusters' precision and recall [G] (one kind each)."""
+    cut, spill = recall < FRACTION, precision <= FRACTION
+    return {"fragmented": cut & ~spill, "merged": spill & ~cut, "both": cut & spill, "covered": ~cut & ~spill}
 
 
 def run_errors(run: Path) -> dict:
@@ -57,21 +49,15 @@ def run_errors(run: Path) -> dict:
     pts = scene.points
     queried = module.query_points(torch.from_numpy(pts.xyz).float(), cfg.chunk)
     segments = clusters.segments(clusters.assign(queried["instance"].numpy()), 0)
-    known = pts.semantic >= 0
-    thing = known & scene.classes.thing_mask[np.where(known, pts.semantic, 0)] & (pts.instance > 0)
-    gt = np.where(thing, pts.semantic.astype(np.int64) * 65536 + pts.instance, -1)  # (class, id)
-    iou, precision, recall = best_covers(segments, gt).T
-    cut, spill = recall < FRACTION, precision <= FRACTION
+    things = np.flatnonzero(scene.classes.thing_mask)
+    m = best_instance_matches(segments, pts.semantic, pts.instance, things)
     return {
         "run": str(run),
-        "gt_things": len(iou),
-        "best_iou": round(float(iou.mean()), 4),
-        "precision": round(float(precision.mean()), 4),
-        "recall": round(float(recall.mean()), 4),
-        "fragmented": round(float((cut & ~spill).mean()), 4),
-        "merged": round(float((spill & ~cut).mean()), 4),
-        "both": round(float((cut & spill).mean()), 4),
-        "covered": round(float((~cut & ~spill).mean()), 4),
+        "gt_things": len(m["iou"]),
+        "best_iou": round(float(m["iou"].mean()), 4),
+        "precision": round(float(m["precision"].mean()), 4),
+        "recall": round(float(m["recall"].mean()), 4),
+        **{k: round(float(v.mean()), 4) for k, v in kinds(m["precision"], m["recall"]).items()},
     }
 
 

@@ -3,18 +3,13 @@ every matrix product the step runs, forward and backward, and nothing else."""
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 import torch
 from torch import nn
 
-ROOT = Path(__file__).resolve().parents[1]
 
-
-def test_a_steps_matrix_products_are_counted_forward_and_backward(monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    from matmul_floor import profiled
+def test_a_steps_matrix_products_are_counted_forward_and_backward(benchmark_module):
+    profiled = benchmark_module("matmul_floor").profiled
 
     layer = nn.Linear(48, 32)  # addmm forward; mm for each of the two gradients
     x = torch.randn(1000, 48, requires_grad=True)

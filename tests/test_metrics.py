@@ -7,7 +7,7 @@ import pytest
 import torch
 from torchmetrics.detection import PanopticQuality
 
-from pvlff.inference.metrics import instance_coverage, scene_panoptic_quality, semantic_scores
+from pvlff.inference.metrics import best_instance_matches, instance_coverage, scene_panoptic_quality, semantic_scores
 
 WALL, CHAIR, SOFA = 1, 4, 6  # stuff, thing, thing
 THINGS = (CHAIR, SOFA)
@@ -225,3 +225,21 @@ def test_paper_protocol_gt_instance_is_an_id_with_its_majority_class_and_all_its
     # a tie of classes takes the smaller class id
     tied = largest_intersection_coverage(np.ones(2, int), np.array([SOFA, CHAIR]), np.ones(2, int), THINGS)
     assert tied["per_class"] == {CHAIR: 100.0}
+
+
+def test_each_gt_instance_gets_its_best_prediction_with_precision_and_recall():
+    # object 1: 10 pixels, prediction 5 holds 4 of them and nothing else, prediction 6 the other 6
+    # and 6 pixels of object 2 (10 pixels) besides; prediction 7 the rest of object 2 and 2 of stuff
+    gs = np.array([1] * 20 + [0] * 2)
+    gi = np.array([1] * 10 + [2] * 10 + [0] * 2)
+    pred = np.array([5] * 4 + [6] * 6 + [6] * 6 + [7] * 4 + [7] * 2)
+    m = best_instance_matches(pred, gs, gi, [1])
+    # object 1: prediction 5 IoU 4/10, prediction 6 IoU 6/16: 5, precision 1, recall 0.4
+    # object 2: prediction 6 IoU 6/16, prediction 7 IoU 4/12: 6, precision 6/12, recall 0.6
+    np.testing.assert_allclose(
+        np.stack([m["iou"], m["precision"], m["recall"]], 1), [[0.4, 1.0, 0.4], [6 / 16, 0.5, 0.6]]
+    )
+    assert m["gt_class"].tolist() == [1, 1] and m["gt_area"].tolist() == [10, 10]
+    # a GT instance under "no instance" (-1) alone has IoU, precision and recall 0
+    none = best_instance_matches(np.array([-1, -1, 3]), np.array([1, 1, 1]), np.array([1, 1, 2]), [1])
+    assert none["iou"].tolist() == [0.0, 1.0] and none["precision"].tolist() == [0.0, 1.0]

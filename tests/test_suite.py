@@ -3,22 +3,15 @@ no room in two splits), a room's settings reach the generator, and the table's m
 
 from __future__ import annotations
 
-from pathlib import Path
-
 import pytest
 from omegaconf import OmegaConf
 
 from conftest import compose_config
 
-ROOT = Path(__file__).resolve().parents[1]
-
 
 @pytest.fixture
-def suite(monkeypatch):
-    monkeypatch.syspath_prepend(str(ROOT / "benchmarks"))
-    import suite
-
-    return suite
+def suite(benchmark_module):
+    return benchmark_module("suite")
 
 
 def test_the_drawn_splits_are_the_rules_draw_and_no_two_splits_share_a_room(suite):

@@ -182,33 +182,55 @@ def semantic_scores(pred: np.ndarray, gt: np.ndarray, num_classes: int, void_cla
     return {"miou": 100 * float(np.nanmean(iou)), "macc": 100 * float(np.nanmean(acc)), "iou": iou, "acc": acc}
 
 
+def best_instance_matches(
+    pred_instance: np.ndarray,
+    gt_semantic: np.ndarray,
+    gt_instance: np.ndarray,
+    thing_classes: Iterable[int],
+) -> dict:
+    """Each GT thing instance (one per (class, id), over all views; id 0 is none, never an
+    instance) and the predicted instance of best IoU with it (class-agnostic; ids < 0 are no
+    instance, IoU 0). Returns arrays over the GT instances [G]: "gt_class", "gt_area", "iou",
+    "precision" (the share of the best prediction that lies on the instance) and "recall" (the
+    share of the instance it holds); empty where the GT has no thing instance."""
+    pi, gs, gi = check_shapes(pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance)
+    things = np.isin(gs, np.asarray(list(thing_classes), dtype=np.int64)) & (gi != 0)
+    if not things.any():
+        return {k: np.zeros(0) for k in ("gt_class", "gt_area", "iou", "precision", "recall")}
+    stride = int(gi.max()) + 1
+    gt_seg = gs * stride + gi
+    gt_ids, gt_inv, gt_area = np.unique(gt_seg[things], return_inverse=True, return_counts=True)
+    pred_ids, pred_inv, pred_area = np.unique(pi, return_inverse=True, return_counts=True)
+    pairs, inter = np.unique(np.stack([gt_inv, pred_inv[things]]), axis=1, return_counts=True)
+    inter = np.where(pred_ids[pairs[1]] >= 0, inter, 0)
+    iou = inter / (gt_area[pairs[0]] + pred_area[pairs[1]] - inter)
+    order = np.lexsort((iou, pairs[0]))  # by GT instance, then IoU: each instance's best is its last
+    best = order[np.r_[np.flatnonzero(np.diff(pairs[0][order])), len(order) - 1]]  # [G], every GT has a pair
+    return {
+        "gt_class": gt_ids // stride,
+        "gt_area": gt_area,
+        "iou": iou[best],
+        "precision": inter[best] / pred_area[pairs[1][best]],
+        "recall": inter[best] / gt_area,
+    }
+
+
 def instance_coverage(
     pred_instance: np.ndarray,
     gt_semantic: np.ndarray,
     gt_instance: np.ndarray,
     thing_classes: Iterable[int],
 ) -> dict:
-    """mCov: the mean over GT thing instances (one per (class, id), over all views; id 0 is none,
-    never an instance) of the best IoU with any predicted instance (class-agnostic; ids < 0 are no
-    instance); mWCov weights each GT instance by its area; `per_class` is mCov over each thing
-    class's GT instances. Returns {"mcov", "mwcov", "instances", "per_class": {class: mcov}}."""
-    pi, gs, gi = check_shapes(pred_instance=pred_instance, gt_semantic=gt_semantic, gt_instance=gt_instance)
-    things = np.isin(gs, np.asarray(list(thing_classes), dtype=np.int64)) & (gi != 0)
-    if not things.any():
+    """mCov: the mean over GT thing instances of the best IoU with any predicted instance
+    (`best_instance_matches`); mWCov weights each GT instance by its area; `per_class` is mCov over
+    each thing class's GT instances. Returns {"mcov", "mwcov", "instances", "per_class": {class: mcov}}."""
+    m = best_instance_matches(pred_instance, gt_semantic, gt_instance, thing_classes)
+    best, gt_area, gt_class = m["iou"], m["gt_area"], m["gt_class"]
+    if not len(best):
         return {"mcov": 0.0, "mwcov": 0.0, "instances": 0, "per_class": {}}
-    stride = int(gi.max()) + 1
-    gt_seg = gs * stride + gi
-    gt_ids, gt_inv, gt_area = np.unique(gt_seg[things], return_inverse=True, return_counts=True)
-    pred_ids, pred_inv, pred_area = np.unique(pi, return_inverse=True, return_counts=True)
-    pred_of_thing = pred_inv[things]
-    pairs, inter = np.unique(np.stack([gt_inv, pred_of_thing]), axis=1, return_counts=True)
-    iou = np.where(pred_ids[pairs[1]] >= 0, inter / (gt_area[pairs[0]] + pred_area[pairs[1]] - inter), 0.0)
-    best = np.zeros(len(gt_ids))
-    np.maximum.at(best, pairs[0], iou)
-    gt_class = gt_ids // stride
     return {
         "mcov": 100 * float(best.mean()),
         "mwcov": 100 * float((best * gt_area).sum() / gt_area.sum()),
-        "instances": len(gt_ids),
+        "instances": len(best),
         "per_class": {int(c): 100 * float(best[gt_class == c].mean()) for c in np.unique(gt_class)},
     }
