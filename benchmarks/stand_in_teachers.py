@@ -10,9 +10,12 @@
   share of masks that merge two objects, leak into a neighbour, or lie on stuff or clutter.
 
 Usage: .venv/bin/python benchmarks/stand_in_teachers.py [scene folder ...] [--vl NAME ...]
-[--instance NAME ...] [--overrides teacher.instance.KEY=VALUE ...] [--name NAME] (default: the dev
-rooms outputs/scenes/room-s{0,1,2}, made by `pvlff-generate seed=N`). Prints a table, writes
-benchmarks/results/<name>.json (stand_in_teachers.json by default, the frozen calibration).
+[--instance NAME ...] [--overrides teacher.instance.KEY=VALUE ...] [--name NAME] (default: the six dev
+rooms, outputs/scenes/room-s{0,1,2} and drawn-s{200,201,202}, made by `benchmarks/suite.py run` or
+pvlff-generate with their conf/suite overrides). Prints a table, writes benchmarks/results/<name>.json
+(stand_in_teachers_described.json by default, the calibration of the described stand-ins;
+stand_in_teachers.json is the frozen one of the stand-ins before them), with the commit of the code
+that made it.
 """
 
 from __future__ import annotations
@@ -24,6 +27,7 @@ import numpy as np
 from hydra import compose, initialize_config_dir
 from hydra.utils import instantiate
 from results_file import write_result
+from suite import commit
 
 from data_modules.camera import backproject, project
 from data_modules.readers.builtin import read_scene
@@ -32,7 +36,10 @@ from pvlff.inference.metrics import semantic_scores
 from pvlff.inference.prompts import prompt_set
 from pvlff.inference.teacher_baseline import nearest_cells
 
-DEV_ROOMS = [Path(f"outputs/scenes/room-s{s}") for s in (0, 1, 2)]
+DEV_ROOMS = [
+    Path(f"outputs/scenes/{name}")
+    for name in ("room-s0", "room-s1", "room-s2", "drawn-s200", "drawn-s201", "drawn-s202")
+]
 NEIGHBOUR_DEG = 30.0  # views this close in viewing direction are neighbours
 DEPTH_TOLERANCE = 0.05  # metres: a reprojected point is seen by the other view within this
 
@@ -157,16 +164,22 @@ def main(scenes: list[Path], vl: list[str], instance: list[str], overrides: list
     print(f"\n{'teacher':<18}" + "  ".join(f"{k}" for k in ("mean over rooms",)))
     for option, m in means.items():
         print(f"{option:<18}" + ", ".join(f"{k} {v}" for k, v in m.items()))
-    figures = {"scenes": [str(s) for s in scenes], "overrides": overrides, "rows": rows, "means": means}
+    figures = {
+        "commit": commit(),
+        "scenes": [str(s) for s in scenes],
+        "overrides": overrides,
+        "rows": rows,
+        "means": means,
+    }
     return write_result(name, figures)
 
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("scenes", nargs="*", type=Path, default=DEV_ROOMS)
-    parser.add_argument("--vl", nargs="*", default=["simulated_lseg", "realistic_lseg"])
-    parser.add_argument("--instance", nargs="*", default=["simulated_sam", "realistic_sam"])
+    parser.add_argument("--vl", nargs="*", default=["described_lseg", "realistic_lseg"])
+    parser.add_argument("--instance", nargs="*", default=["image_sam", "realistic_sam"])
     parser.add_argument("--overrides", nargs="*", default=[], help="precompute overrides (teacher.instance.KEY=VALUE)")
-    parser.add_argument("--name", default="stand_in_teachers", help="the results file's name")
+    parser.add_argument("--name", default="stand_in_teachers_described", help="the results file's name")
     args = parser.parse_args()
     main(args.scenes, args.vl, args.instance, args.overrides, args.name)

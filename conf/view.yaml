@@ -21,4 +21,6 @@ pick_radius_m: 0.03  # a click picks the nearest point within this distance of i
 camera:  # where a browser's first view is: looking at the middle of the points, from
   up: [0, 0, 1]  # the scene's up (the built-in scenes and Replica: +z)
   offset: [-0.3, -0.35, 0.2]  # the middle plus this times the points' extent: inside a room, below its ceiling
+  frame_matches: true  # a typed phrase turns the camera to frame the points it matched
+  frame_margin: 1.4  # the matched points' extent fills the view this many times over
 serve_seconds: null  # null: until Ctrl-C

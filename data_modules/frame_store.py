@@ -10,8 +10,8 @@ into memory as before.
 ```
 <store_dir>/<source name>-<key>/
   scene.json       name, frame ids, camera, split, classes, metadata; written last
-  rgb.npy ...      the Scene's arrays (rgb, depth, poses, semantic, instance, sparse_points,
-                   points_xyz, points_rgb, points_semantic, points_instance), where present
+  rgb.npy ...      the Scene's arrays (rgb, depth, poses, semantic, instance, part, sparse_points,
+                   points_xyz, points_rgb, points_semantic, points_instance, points_part), where present
 ```
 The key hashes the reader's settings and the size and modification time of every file under the
 files and folders they name, so an edited or regenerated frame gets a new store. The folder appears
@@ -39,8 +39,8 @@ from data_modules.teacher_cache import entry_lock
 log = logging.getLogger(__name__)
 
 MANIFEST = "scene.json"
-ARRAYS = ("rgb", "depth", "poses", "semantic", "instance", "sparse_points")
-POINT_ARRAYS = ("xyz", "rgb", "semantic", "instance")
+ARRAYS = ("rgb", "depth", "poses", "semantic", "instance", "part", "sparse_points")
+POINT_ARRAYS = ("xyz", "rgb", "semantic", "instance", "part")
 
 
 def open_scene(reader: DictConfig, store: DictConfig | None) -> Scene:
@@ -93,7 +93,8 @@ def write_store(scene: Scene, folder: Path) -> None:
                 np.save(tmp / f"{name}.npy", getattr(scene, name))
         if scene.points is not None:
             for name in POINT_ARRAYS:
-                np.save(tmp / f"points_{name}.npy", getattr(scene.points, name))
+                if getattr(scene.points, name) is not None:
+                    np.save(tmp / f"points_{name}.npy", getattr(scene.points, name))
         manifest = {
             "name": scene.name,
             "frame_ids": list(scene.frame_ids),
@@ -136,6 +137,7 @@ def read_store(folder: Path) -> Scene:
         classes=ClassSet.from_config(manifest["classes"]) if manifest["classes"] is not None else None,
         semantic=array("semantic"),
         instance=array("instance"),
+        part=array("part"),
         points=points,
         sparse_points=array("sparse_points"),
         metadata=manifest["metadata"],

@@ -18,9 +18,12 @@ class LabelledPoints:
     rgb: np.ndarray  # [M, 3] uint8
     semantic: np.ndarray  # [M] int, class id (void = the class set's void id)
     instance: np.ndarray  # [M] int, scene-consistent instance id (0 = none)
+    part: np.ndarray | None = None  # [M] int, the part each point lies on (scene metadata's "parts"; -1 none)
 
     def __post_init__(self) -> None:
         m = len(self.xyz)
+        if self.part is not None and self.part.shape != (m,):
+            raise ValueError(f"LabelledPoints: expected part [{m}], got {self.part.shape}")
         if (
             self.xyz.shape != (m, 3)
             or self.rgb.shape != (m, 3)
@@ -43,6 +46,7 @@ class Frame:
     depth: np.ndarray  # [H, W] float32 metres, 0 = invalid
     semantic: np.ndarray | None  # [H, W] class ids
     instance: np.ndarray | None  # [H, W] instance ids
+    part: np.ndarray | None = None  # [H, W] the part each pixel shows (scene metadata's "parts"; -1 none)
 
 
 @dataclass(frozen=True)
@@ -65,6 +69,7 @@ class Scene:
     classes: ClassSet | None = None
     semantic: np.ndarray | None = None  # [N, H, W] int, class ids
     instance: np.ndarray | None = None  # [N, H, W] int, scene-consistent instance ids (0 = none)
+    part: np.ndarray | None = None  # [N, H, W] int, the part each pixel shows (built-in rooms; -1 none)
     points: LabelledPoints | None = None
     sparse_points: np.ndarray | None = None  # [M, 3] float32 unlabelled surface points (structure from motion)
     metadata: dict = field(default_factory=dict)
@@ -82,6 +87,8 @@ class Scene:
             expected["semantic"] = (self.semantic.shape, (n, h, w))
         if self.instance is not None:
             expected["instance"] = (self.instance.shape, (n, h, w))
+        if self.part is not None:
+            expected["part"] = (self.part.shape, (n, h, w))
         for name, (got, want) in expected.items():
             if got != want:
                 raise ValueError(f"Scene {self.name!r}: {name} has shape {got}, expected {want}")
@@ -118,6 +125,7 @@ class Scene:
             depth=self.depth[index],
             semantic=None if self.semantic is None else self.semantic[index],
             instance=None if self.instance is None else self.instance[index],
+            part=None if self.part is None else self.part[index],
         )
 
     @property

@@ -55,6 +55,9 @@ def scene_fingerprint(scene: Scene) -> str:
     if scene.semantic is not None:  # the simulated teachers read ground truth too
         h.update(np.ascontiguousarray(scene.semantic).data)
         h.update(np.ascontiguousarray(scene.instance).data)
+    if scene.part is not None:  # and the stand-ins that describe a view, the parts and their descriptions
+        h.update(np.ascontiguousarray(scene.part).data)
+        h.update(json.dumps([scene.metadata.get("objects"), scene.metadata.get("parts")]).encode())
     return h.hexdigest()[:16]
 
 

@@ -25,6 +25,8 @@ def _room(boxes: Boxes, classes: list[int]) -> Room:
         materials=[Material("plain", (0.5, 0.5, 0.5), (0.4, 0.4, 0.4), 1.0, i) for i in range(n)],
         part_class=np.asarray(classes),
         part_instance=np.arange(1, n + 1),
+        part_object=np.arange(n),
+        part_names=[""] * n,
         objects=[],
         lights=np.array([[0.0, 0.0, 2.0]]),
         light_intensity=np.array([1.0]),

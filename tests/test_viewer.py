@@ -13,7 +13,7 @@ import pytest
 
 from conftest import compose_config
 from pvlff.viz.browser import query_in_browser, wait_for
-from pvlff.viz.viewer import PointMap, check_host, view
+from pvlff.viz.viewer import PointMap, check_host, framing, view
 
 CHROMIUM = shutil.which("chromium")
 
@@ -62,6 +62,23 @@ def test_only_loopback_is_served_unless_told(host):
         view(compose_config("view", [f"host={host}"]))  # before anything is loaded
 
 
+@pytest.mark.parametrize("corner", [(0.6, 0.5, 0.4), (7.4, 5.9, 1.0), (4.0, 3.2, 0.3)])
+def test_the_camera_turns_to_frame_what_a_phrase_matched(corner):
+    """Whatever corner of a room the matched points lie in, the camera stands inside the room and
+    every matched point lies inside its field of view."""
+    rng = np.random.default_rng(0)
+    lo, hi = np.zeros(3), np.array([8.0, 6.5, 2.7])
+    matched = np.asarray(corner) + rng.uniform(-0.3, 0.3, (200, 3))
+    fov = np.radians(60)
+    position, look_at = framing(matched, lo, hi, np.array([0.0, 0.0, 1.0]), fov, 1.4)
+    assert np.all(position > lo) and np.all(position < hi)
+    np.testing.assert_allclose(look_at, (matched.min(0) + matched.max(0)) / 2)
+    axis = (look_at - position) / np.linalg.norm(look_at - position)
+    rays = (matched - position) / np.linalg.norm(matched - position, axis=1, keepdims=True)
+    assert np.degrees(np.arccos(np.clip(rays @ axis, -1, 1))).max() < np.degrees(fov) / 2
+    assert position[2] > look_at[2]  # from a little above
+
+
 def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
@@ -86,6 +103,7 @@ def test_the_viewer_in_a_browser_highlights_the_points_a_typed_query_matches(run
 
         share = query_in_browser(f"http://127.0.0.1:{port}", "the floor", tmp_path / "viewer.png", answered, 60)
         assert share > 0.05  # a floor's worth of the picture turned red or grey
+        wait_for(lambda: "camera at" in log.read_text(), 30, "the camera to turn to the matched points")
         assert (tmp_path / "viewer.png").is_file()
     finally:
         server.terminate()

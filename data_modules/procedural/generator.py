@@ -8,6 +8,7 @@ from tqdm import tqdm
 from data_modules.camera import PINHOLE, intrinsics_from_fov
 from data_modules.classes import ClassSet
 from data_modules.point_fusion import fuse_labelled_frames
+from data_modules.procedural.descriptions import describe_room
 from data_modules.procedural.layout import build_room
 from data_modules.procedural.renderer import render_view
 from data_modules.procedural.trajectory import sample_trajectory
@@ -36,8 +37,9 @@ def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
     stacked = {key: np.stack([v[key] for v in views]) for key in views[0]}
     semantic = stacked["semantic"].astype(np.uint8)
     instance = stacked["instance"].astype(np.uint16)
+    part = stacked["part"].astype(np.int32)
     points = fuse_labelled_frames(
-        stacked["depth"], stacked["rgb"], semantic, instance, K, PINHOLE, poses, cfg.points.voxel_size
+        stacked["depth"], stacked["rgb"], semantic, instance, K, PINHOLE, poses, cfg.points.voxel_size, part
     )
     return Scene(
         name=f"{cfg.name}-s{seed}",
@@ -50,9 +52,11 @@ def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
         classes=classes,
         semantic=semantic,
         instance=instance,
+        part=part,
         points=points,
         metadata={
             "instance_classes": {str(k): v for k, v in room.instance_classes.items()},
             "room_size": room.size.tolist(),
+            **describe_room(room),
         },
     )

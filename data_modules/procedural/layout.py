@@ -29,6 +29,7 @@ class PlacedObject:
     class_id: int
     centre: np.ndarray  # [3] world centre of its parts' bounding box
     structural: bool  # wall, floor or ceiling
+    noun: str  # what a person calls it (its class's name unless the model says otherwise)
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,8 @@ class Room:
     materials: list  # [P] Material of each part
     part_class: np.ndarray  # [P] class id
     part_instance: np.ndarray  # [P] instance id
+    part_object: np.ndarray  # [P] index into `objects`
+    part_names: list[str]  # [P] what a person calls each part ("" where it is the whole object)
     objects: list[PlacedObject]
     lights: np.ndarray  # [L, 3] world positions
     light_intensity: np.ndarray  # [L]
@@ -156,13 +159,14 @@ def _structure(size: np.ndarray, thickness: float, mats: Materials) -> list[tupl
     t = thickness
     wall_mat = mats("paint", "noise", 2.0, contrast=0.12)
     skirting = mats("wood", "plain", 1.0)
-    floor = [box(X / 2, Y / 2, -t, X + 2 * t, Y + 2 * t, t, mats("wood", "tiles", 0.5, contrast=0.3))]
+    floor = [box(X / 2, Y / 2, -t, X + 2 * t, Y + 2 * t, t, mats("wood", "tiles", 0.5, contrast=0.3, word="tiled"))]
     ceiling = [box(X / 2, Y / 2, Z, X + 2 * t, Y + 2 * t, t, mats("paint", "plain", 1.0, contrast=0.05))]
+    board = "skirting board"
     walls = [
-        [box(X / 2, -t / 2, 0, X + 2 * t, t, Z, wall_mat), box(X / 2, 0.01, 0, X, 0.02, 0.08, skirting)],
-        [box(X + t / 2, Y / 2, 0, t, Y + 2 * t, Z, wall_mat), box(X - 0.01, Y / 2, 0, 0.02, Y, 0.08, skirting)],
-        [box(X / 2, Y + t / 2, 0, X + 2 * t, t, Z, wall_mat), box(X / 2, Y - 0.01, 0, X, 0.02, 0.08, skirting)],
-        [box(-t / 2, Y / 2, 0, t, Y + 2 * t, Z, wall_mat), box(0.01, Y / 2, 0, 0.02, Y, 0.08, skirting)],
+        [box(X / 2, -t / 2, 0, X + 2 * t, t, Z, wall_mat), box(X / 2, 0.01, 0, X, 0.02, 0.08, skirting, board)],
+        [box(X + t / 2, Y / 2, 0, t, Y + 2 * t, Z, wall_mat), box(X - 0.01, Y / 2, 0, 0.02, Y, 0.08, skirting, board)],
+        [box(X / 2, Y + t / 2, 0, X + 2 * t, t, Z, wall_mat), box(X / 2, Y - 0.01, 0, X, 0.02, 0.08, skirting, board)],
+        [box(-t / 2, Y / 2, 0, t, Y + 2 * t, Z, wall_mat), box(0.01, Y / 2, 0, 0.02, Y, 0.08, skirting, board)],
     ]
     return [("floor", floor), ("ceiling", ceiling)] + [("wall", w) for w in walls]
 
@@ -172,8 +176,9 @@ def build_room(cfg, classes: ClassSet, rng: np.random.Generator) -> Room:
     size = np.asarray(cfg.room.size, dtype=float)
     mats = Materials(rng)
     centres, halves, yaws, materials, part_class, part_instance, part_object, objects = [], [], [], [], [], [], [], []
+    part_names = []
 
-    def add(class_name: str, parts: list[Part], position: np.ndarray, yaw: float) -> None:
+    def add(class_name: str, parts: list[Part], position: np.ndarray, yaw: float, noun: str = "") -> None:
         class_id = classes.id_of(class_name)
         instance_id = 0 if class_id == classes.void_id else len([o for o in objects if o.instance_id]) + 1
         rot = yaw_matrix(yaw)
@@ -186,7 +191,9 @@ def build_room(cfg, classes: ClassSet, rng: np.random.Generator) -> Room:
             part_class.append(class_id)
             part_instance.append(instance_id)
             part_object.append(len(objects))
-        objects.append(PlacedObject(instance_id, class_id, np.mean(world, axis=0), class_name in STRUCTURE))
+            part_names.append(p.name)
+        centre = np.mean(world, axis=0)
+        objects.append(PlacedObject(instance_id, class_id, centre, class_name in STRUCTURE, noun or class_name))
 
     for class_name, parts in _structure(size, cfg.room.wall_thickness, mats):
         add(class_name, parts, np.zeros(3), 0.0)
@@ -200,9 +207,9 @@ def build_room(cfg, classes: ClassSet, rng: np.random.Generator) -> Room:
             model = BUILDERS[class_name](rng, mats)
             xy, yaw = placer.place(model, mode, cfg.placement.keep_clear.get(class_name, 0.0))
             position = np.array([xy[0], xy[1], 0.0])
-            add(model.class_name, model.parts, position, yaw)
+            add(model.class_name, model.parts, position, yaw, model.noun)
             for carried in model.attachments:
-                add(carried.class_name, carried.parts, position, yaw)
+                add(carried.class_name, carried.parts, position, yaw, carried.noun)
 
     lights = np.asarray(cfg.lighting.positions, dtype=float) * size
     return Room(
@@ -211,6 +218,8 @@ def build_room(cfg, classes: ClassSet, rng: np.random.Generator) -> Room:
         materials=materials,
         part_class=np.array(part_class),
         part_instance=np.array(part_instance),
+        part_object=np.array(part_object),
+        part_names=part_names,
         objects=objects,
         lights=lights,
         light_intensity=np.asarray(cfg.lighting.intensities, dtype=float),

@@ -90,7 +90,7 @@ def render_view(
     room: Room, K: np.ndarray, ray_transform: np.ndarray, pose: np.ndarray, height: int, width: int, void_id: int, cfg
 ) -> dict:
     """Render one view. Returns rgb [H, W, 3] uint8, depth [H, W] float32 (metres, planar),
-    semantic [H, W] and instance [H, W] ids."""
+    semantic [H, W] and instance [H, W] ids, and the part [H, W] each pixel shows (-1: none)."""
     origins, dirs, depth, part = cast(room, K, ray_transform, pose, height, width)
     hit = part >= 0
     radiance = np.zeros((len(part), 3))
@@ -108,4 +108,5 @@ def render_view(
         "depth": np.where(hit, depth, 0.0).astype(np.float32).reshape(height, width),
         "semantic": semantic.reshape(height, width),
         "instance": instance.reshape(height, width),
+        "part": part.reshape(height, width),
     }

@@ -21,6 +21,7 @@ class Material:
     accent: tuple[float, float, float]  # second colour of the pattern
     scale: float  # pattern period in metres
     seed: int  # decorrelates the noise of different parts
+    word: str = ""  # what the surface is made of, as a person names it ("wooden", "fabric"); "" unnamed
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:

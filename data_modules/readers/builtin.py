@@ -11,7 +11,10 @@
   pose/<id>.txt       4x4 camera-to-world, OpenCV axes, metres
   semantic/<id>.png   uint8 or uint16 class ids (optional, with instance/)
   instance/<id>.png   uint16 scene-consistent instance ids, 0 = none
-  points.ply          labelled surface points: x y z, red green blue, label, instance (optional)
+  part/<id>.png       uint16 the part each pixel shows, 1 + its index in metadata.parts, 0 = none
+                      (optional, with semantic/; metadata.objects and .parts describe them)
+  points.ply          labelled surface points: x y z, red green blue, label, instance, and part
+                      (the index in metadata.parts, -1 = none) where the scene has parts (optional)
   contact_sheet.png   a picture of a few views with their labels
 ```
 scene.json is written last and the folder appears in one rename, so a folder with a scene.json
@@ -40,7 +43,8 @@ MANIFEST = "scene.json"
 def write_scene(scene: Scene, directory: Path, settings: dict) -> None:
     """Write `scene` to `directory` atomically (replacing what was there)."""
     with atomic_directory(directory) as tmp:
-        for sub in ("rgb", "depth", "pose") + (("semantic", "instance") if scene.semantic is not None else ()):
+        labels = ("semantic", "instance") if scene.semantic is not None else ()
+        for sub in ("rgb", "depth", "pose") + labels + (("part",) if scene.part is not None else ()):
             (tmp / sub).mkdir()
         for i, fid in enumerate(scene.frame_ids):
             cv2.imwrite(str(tmp / "rgb" / f"{fid}.png"), cv2.cvtColor(scene.rgb[i], cv2.COLOR_RGB2BGR))
@@ -52,6 +56,8 @@ def write_scene(scene: Scene, directory: Path, settings: dict) -> None:
                     scene.semantic[i].astype(np.uint8 if len(scene.classes) < 256 else np.uint16),
                 )
                 cv2.imwrite(str(tmp / "instance" / f"{fid}.png"), scene.instance[i].astype(np.uint16))
+            if scene.part is not None:
+                cv2.imwrite(str(tmp / "part" / f"{fid}.png"), (scene.part[i] + 1).astype(np.uint16))
         if scene.points is not None:
             write_labelled_points(tmp / "points.ply", scene.points)
         h, w = scene.image_size
@@ -124,21 +130,27 @@ def _depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
     return depth
 
 
+def _parts(path: Path, shape: tuple[int, int], count: int) -> np.ndarray:
+    stored = _image(path, shape, (np.uint16,))
+    if stored.max() > count:
+        raise SceneFormatError(f"{path}: part {stored.max() - 1} is not among the {count} parts of metadata.parts")
+    return stored
+
+
 def write_labelled_points(path: Path, p: LabelledPoints) -> None:
-    """points.ply: x, y, z, red, green, blue, label (class id), instance (id, 0 = none)."""
-    write_ply(
-        path,
-        {
-            "x": p.xyz[:, 0],
-            "y": p.xyz[:, 1],
-            "z": p.xyz[:, 2],
-            "red": p.rgb[:, 0],
-            "green": p.rgb[:, 1],
-            "blue": p.rgb[:, 2],
-            "label": p.semantic.astype(np.uint16),
-            "instance": p.instance.astype(np.uint16),
-        },
-    )
+    """points.ply: x, y, z, red, green, blue, label (class id), instance (id, 0 = none), and
+    part (-1 = none) where the points have parts."""
+    vertices = {
+        "x": p.xyz[:, 0],
+        "y": p.xyz[:, 1],
+        "z": p.xyz[:, 2],
+        "red": p.rgb[:, 0],
+        "green": p.rgb[:, 1],
+        "blue": p.rgb[:, 2],
+        "label": p.semantic.astype(np.uint16),
+        "instance": p.instance.astype(np.uint16),
+    }
+    write_ply(path, vertices if p.part is None else {**vertices, "part": p.part.astype(np.int32)})
 
 
 def read_labelled_points(path: Path, classes: ClassSet) -> LabelledPoints:
@@ -158,6 +170,7 @@ def read_labelled_points(path: Path, classes: ClassSet) -> LabelledPoints:
         rgb=np.stack([v["red"], v["green"], v["blue"]], axis=1).astype(np.uint8),
         semantic=v["label"].astype(np.int32),
         instance=v["instance"].astype(np.int32),
+        part=v["part"].astype(np.int32) if "part" in v else None,
     )
 
 
@@ -174,7 +187,8 @@ def read_scene(path: Path) -> Scene:
         raise SceneFormatError(f"{directory / MANIFEST}: lists frame {twice[0]!r} more than once")
     classes = ClassSet.from_config(manifest["classes"]) if manifest["classes"] is not None else None
     labelled = classes is not None and (directory / "semantic").is_dir()
-    rgb, depth, poses, semantic, instance = [], [], [], [], []
+    with_parts = labelled and (directory / "part").is_dir()
+    rgb, depth, poses, semantic, instance, part = [], [], [], [], [], []
     for fid in frames:
         rgb.append(_image(directory / "rgb" / f"{fid}.png", (h, w, 3), (np.uint8,)))
         depth.append(_depth(directory / "depth" / f"{fid}.npy", (h, w)))
@@ -188,6 +202,8 @@ def read_scene(path: Path) -> Scene:
                 )
             semantic.append(sem)
             instance.append(_image(directory / "instance" / f"{fid}.png", (h, w), (np.uint16, np.uint8)))
+        if with_parts:
+            part.append(_parts(directory / "part" / f"{fid}.png", (h, w), len(manifest["metadata"].get("parts", []))))
     split = {k: np.asarray(manifest["split"].get(k, []), dtype=np.int64) for k in ("train", "test")}
     if np.intersect1d(split["train"], split["test"]).size:
         raise SceneFormatError(f"{directory / MANIFEST}: train and test splits share frames")
@@ -205,6 +221,7 @@ def read_scene(path: Path) -> Scene:
             classes=classes,
             semantic=stack_consumed(semantic, np.int32) if labelled else None,
             instance=stack_consumed(instance, np.int32) if labelled else None,
+            part=stack_consumed(part, np.int32) - 1 if with_parts else None,
             points=read_labelled_points(directory / manifest["points"], classes) if manifest["points"] else None,
             metadata=manifest.get("metadata", {}),
         )

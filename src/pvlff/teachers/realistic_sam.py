@@ -76,11 +76,7 @@ class RealisticSam(InstanceTeacher):
         self._scene = scene
 
     def _draw(self, key: tuple[int, ...], stream: int, camera: np.ndarray) -> float:
-        """A uniform draw for an object (or pair) `key`, the same for every view whose camera
-        centre lies in one `camera_cell` cube."""
-        cell = np.floor(camera / self.camera_cell).astype(np.int64)
-        mixed = np.array([cell[0] * 1_000_003 + key[0], cell[1] * 1_000_033 + key[-1], cell[2] * 7919 + stream])
-        return float(cell_uniform(mixed, self.seed + 97 * len(key)))
+        return camera_cell_draw(self.seed, key, stream, camera, self.camera_cell)
 
     def __call__(self, frame: Frame) -> np.ndarray:
         if self._scene is None:
@@ -154,3 +150,11 @@ class RealisticSam(InstanceTeacher):
             if (obj & ~hole).sum() > 0.5 * obj.sum():
                 mask &= ~(hole & obj)
         return mask
+
+
+def camera_cell_draw(seed: int, key: tuple[int, ...], stream: int, camera: np.ndarray, cell_size: float) -> float:
+    """A uniform draw for an object (or pair) `key` and decision `stream`, the same for every view
+    whose camera centre [3] lies in one cube of side `cell_size` (metres)."""
+    cell = np.floor(camera / cell_size).astype(np.int64)
+    mixed = np.array([cell[0] * 1_000_003 + key[0], cell[1] * 1_000_033 + key[-1], cell[2] * 7919 + stream])
+    return float(cell_uniform(mixed, seed + 97 * len(key)))

@@ -70,6 +70,29 @@ class PointMap:
         return int(near[np.argmin(along[near])]) if len(near) else None
 
 
+def framing(
+    matched: np.ndarray, lo: np.ndarray, hi: np.ndarray, up: np.ndarray, fov: float, margin: float
+) -> tuple[np.ndarray, np.ndarray]:
+    """A camera (position [3], look-at [3]) that frames the matched points [M, 3] (M > 0): looking
+    at their middle from the room's middle side, a little from above, far enough that their extent
+    fills the view's vertical field `fov` (radians) `margin` times over, and kept inside the
+    points' bounds lo, hi [3] (a room's walls)."""
+    centre = (matched.min(0) + matched.max(0)) / 2
+    radius = max(float(np.linalg.norm(matched.max(0) - matched.min(0))) / 2, 0.1)
+    middle = (lo + hi) / 2
+    up = up / np.linalg.norm(up)
+    towards = middle - centre
+    towards -= (towards @ up) * up  # across the room, then raised by 30 degrees
+    towards = towards / n if (n := np.linalg.norm(towards)) > 1e-6 else np.cross(up, [1.0, 0.0, 0.0])
+    towards = np.cos(np.pi / 6) * towards + np.sin(np.pi / 6) * up
+    distance = margin * radius / np.tan(fov / 2)
+    inset = 0.02 * (hi - lo)
+    position = np.clip(centre + distance * towards, lo + inset, hi - inset)
+    if np.linalg.norm(position - centre) < 1e-3:  # matched points around the middle of a clipped box
+        position = np.clip(centre + radius * towards, lo + inset, hi - inset)
+    return position, centre
+
+
 def relevancy_colours(rgb: np.ndarray, rel: np.ndarray | None, threshold: float) -> np.ndarray:
     """Grey points, red where the relevancy reaches the threshold (no query: the image colours)."""
     if rel is None:
@@ -160,16 +183,25 @@ def view(cfg: DictConfig) -> None:
         cloud.colors = points.colours(mode.value, lv, state["rel"], state["threshold"], state["picked"])
 
     @query_box.on_update
-    def _(_event) -> None:
+    def _(event) -> None:
         phrase = query_box.value.strip()
         if phrase_relevancy is None:
             return
         state["rel"], state["threshold"] = phrase_relevancy(phrase) if phrase else (None, 0.5)
         if phrase:
-            hits = int((state["rel"] >= state["threshold"]).sum())
+            matched = state["rel"] >= state["threshold"]
+            hits = int(matched.sum())
             info.content = f"**{phrase}**: {hits} of {len(points.xyz)} points match"
             log.info("query %r: %d of %d points match", phrase, hits, len(points.xyz))
             mode.value = "relevancy"  # redraws through the mode's callback
+            if hits and cfg.camera.frame_matches and event.client is not None:  # turn to what matched
+                camera = event.client.camera
+                position, look_at = framing(
+                    points.xyz[matched], lo, hi, np.asarray(cfg.camera.up, float), camera.fov, cfg.camera.frame_margin
+                )
+                with event.client.atomic():
+                    camera.position, camera.look_at = position, look_at
+                log.info("camera at %s looking at %s", np.round(position, 2).tolist(), np.round(look_at, 2).tolist())
         redraw()
 
     @server.scene.on_click()
