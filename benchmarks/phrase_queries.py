@@ -28,7 +28,7 @@ from results_file import write_result
 from pvlff.config import config_dir
 from pvlff.inference.phrase_query import embed, text_teacher
 from pvlff.inference.prompts import prompt_set
-from pvlff.inference.relevancy import PhraseRule, spread_of, text_spread
+from pvlff.inference.relevancy import PhraseRule, attribute_variants, spread_of, text_spread
 from pvlff.inference.trained_run import load_field
 
 # phrase -> the class it means; the synonyms are conf/prompts/panoptic21_synonyms.txt's
@@ -138,12 +138,15 @@ def score_run(run: Path, args, defaults) -> dict:
     queries, negatives = embed(teacher, words), embed(teacher, list(defaults.negatives))
     vocabulary = prompt_set("classes", classes, None, [], None, len(classes)).encode(teacher)
     unit = feats / np.linalg.norm(feats, axis=1, keepdims=True)
+    groups = {k: [str(w) for w in v] for k, v in defaults.attributes.items()}
+    variants = {w: embed(teacher, attribute_variants(w, groups)) for w in words}
     rows = {}
-    for key, rule in rules_of(args, defaults, negatives, vocabulary, unit @ negatives.T).items():
+    grid = rules_of(args, defaults, negatives, vocabulary, unit @ negatives.T)
+    for (key, rule), contrast in itertools.product(grid.items(), (False, True)):
         scores = {kind: [] for kind in phrases}
         absent = []
         for word, q in zip(words, queries, strict=True):
-            rel, threshold = rule(unit, q)
+            rel, threshold = rule(unit, q, variants[word] if contrast else None)
             match = rel >= threshold
             if word in ABSENT:
                 absent.append(float(match.mean()))
@@ -151,7 +154,7 @@ def score_run(run: Path, args, defaults) -> dict:
             kind = next(k for k, group in phrases.items() if word in group)
             truth = phrases[kind][word]
             scores[kind].append(float((match & truth).sum() / max((match | truth).sum(), 1)))
-        rows[key] = {
+        rows[f"{key}|{'contrast' if contrast else 'no contrast'}"] = {
             **{f"{k}_iou": float(np.mean(v)) for k, v in scores.items() if v},
             "absent_share": float(np.mean(absent)),
             "absent_share_max": float(np.max(absent)),

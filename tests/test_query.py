@@ -202,3 +202,39 @@ def test_the_vocabulary_rule_finds_by_a_synonym_what_the_name_finds_and_an_absen
         assert (rel >= threshold).mean() < 0.02, (rel >= threshold).mean()
     rel, _ = lerf(points, synonym / np.linalg.norm(synonym))
     assert (rel >= 0.7).sum() < 0.5 * (labels == 0).sum()  # LERF alone misses most of them
+
+
+def test_an_attribute_picks_out_the_objects_that_have_it_and_an_absent_one_little():
+    """Two chairs' features, a red and a blue one (their text embeddings): "the red chair" keeps the
+    red one, "the blue chair" the blue one, a colour neither has matches neither; "the chair",
+    with no attribute word, keeps both."""
+    from pvlff.inference.relevancy import attribute_gate, attribute_variants
+    from pvlff.teachers.text import SentenceTextEncoder
+
+    groups = {"colour": ["red", "blue", "green", "purple"], "size": ["small", "large"]}
+    assert attribute_variants("the red chair", groups) == ["the blue chair", "the green chair", "the purple chair"]
+    assert attribute_variants("a small Red chair", groups) == [
+        "a large Red chair",
+        "a small blue chair",
+        "a small green chair",
+        "a small purple chair",
+    ]
+    assert attribute_variants("the chair", groups) == []
+    text = SentenceTextEncoder(None, "cpu", 8)
+    feats = text.encode(["a red fabric chair", "a blue wooden chair"])
+    for phrase, keep in (
+        ("the red chair", [True, False]),
+        ("the blue chair", [False, True]),
+        ("the chair", [True, True]),
+    ):
+        variants = text.encode(attribute_variants(phrase, groups))
+        assert attribute_gate(feats, text.encode([phrase])[0], variants).tolist() == keep, phrase
+    absent = attribute_gate(
+        feats, text.encode(["the green chair"])[0], text.encode(attribute_variants("the green chair", groups))
+    )
+    assert not absent.any()
+    rule = PhraseRule(text.encode(["object"]), 10.0, 1.0, 0.0, None)
+    rel, threshold = rule(
+        feats, text.encode(["the red chair"])[0], text.encode(attribute_variants("the red chair", groups))
+    )
+    assert rel[0] >= threshold and rel[1] == 0.0  # the blue chair's relevancy is gated to nothing

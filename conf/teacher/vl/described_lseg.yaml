@@ -16,11 +16,11 @@ context_cells: 3.0  # the neighbourhood (cells) an object seen small gives way t
 context_weight: 1.0  # how much of that neighbourhood an object seen at `visible_pixels` takes in
 part_weight: 0.5  # a part's own description against its object's ("a white fabric pillow of the bed")
 visible_pixels: 150  # an object this many pixels large in a view is seen half clearly
-text_share: 0.45  # the text direction's part of a feature beside the modality gap (cosines CLIP-low)
+text_share: 0.48  # the text direction's part of a feature beside the modality gap (cosines CLIP-low)
 error_share: 0.2  # share of a clearly seen surface leaning towards a look-alike
 small_error_share: 0.5  # the same where objects are seen small
 error_scale: 0.35  # metres: size of the error regions on the surface
-view_share: 0.25  # part of the error and noise fields drawn anew per view
+view_share: 0.15  # part of the error and noise fields drawn anew per view
 error_weight: 0.7  # how far an error region's content leans towards its look-alike
 confuser_scale: 0.5  # metres: surface cells within which an error region leans towards one look-alike
 confusers: 2  # candidates per cell: this many that read alike and this many that look alike

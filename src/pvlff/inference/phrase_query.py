@@ -24,7 +24,15 @@ from data_modules.scene import Scene
 from pvlff.inference.clustering import InstanceClusters, clusters_file
 from pvlff.inference.evaluation import clusters_of, render_views
 from pvlff.inference.prompts import prompt_set
-from pvlff.inference.relevancy import LevelMatch, PhraseRule, best_level, match_levels, relevancy_scale, text_spread
+from pvlff.inference.relevancy import (
+    LevelMatch,
+    PhraseRule,
+    attribute_variants,
+    best_level,
+    match_levels,
+    relevancy_scale,
+    text_spread,
+)
 from pvlff.inference.trained_run import check_views_in_bounds, open_run
 from pvlff.model.module import PanopticFieldModule
 from pvlff.teachers.base import NoTextEncoderError
@@ -65,8 +73,16 @@ def text_teacher(train_cfg: DictConfig, run: Path):
 
 def embed(teacher, words: list[str]) -> np.ndarray:
     """Unit embeddings [P, C] of `words` through the teacher's text side."""
+    if not words:
+        return np.zeros((0, teacher.dim), np.float32)
     emb = np.asarray(teacher.encode_text(words), np.float32)
     return emb / np.maximum(np.linalg.norm(emb, axis=1, keepdims=True), 1e-12)
+
+
+def embed_variants(teacher, relevancy_cfg: DictConfig, phrase: str) -> np.ndarray:
+    """[V, C] unit embeddings of a phrase's attribute variants (`relevancy.attributes`; V may be 0)."""
+    groups = {k: [str(w) for w in v] for k, v in relevancy_cfg.attributes.items()}
+    return embed(teacher, attribute_variants(phrase, groups))
 
 
 RULES = ("lerf", "vocabulary")
@@ -232,7 +248,8 @@ def query(cfg: DictConfig) -> dict:
     rule = phrase_rule(cfg.relevancy, teacher, class_set, at_points["semantic"])  # the points' scale, for views too
     answers = {}
     for word, q in zip(words, queries, strict=True):
-        rel, threshold = rule(at_points["semantic"], q)
+        variants = embed_variants(teacher, cfg.relevancy, word)
+        rel, threshold = rule(at_points["semantic"], q, variants)
         relevant = rel >= threshold
         matches = match_levels(point_levels, relevant, cfg.match.min_share)
         match = chosen_match(cfg, matches)
@@ -243,7 +260,7 @@ def query(cfg: DictConfig) -> dict:
             rendered_view(module, scene, clusters, f, cfg.chunk, rendered)
             for f in picture_frames(cfg, scene, xyz[relevant])
         ]
-        rels = [rule(v["semantic"], q)[0] for v in views]
+        rels = [rule(v["semantic"], q, variants)[0] for v in views]
         phrase_picture(folder / "relevancy.png", word, views, rels, match, threshold)
         answers[word] = {
             "points_matching": int(relevant.sum()),

@@ -17,6 +17,13 @@ Two rules (`relevancy.rule`):
   that names no prompt ("a piano" in a room of furniture) falls back to `lerf`, which keeps any
   phrase open to the field.
 
+Either rule may contrast a phrase's attributes (`relevancy.attributes`): a phrase holding a word
+of an attribute group ("the red chair": a colour) matches only where the features are at least
+as similar to it as to every variant with another word of that group ("the blue chair", "the
+green chair", ...), so an attribute picks out the objects that have it without an absolute cosine,
+and an attribute nothing in the room has ("the purple chair" among brown and red ones) matches
+little.
+
 The level is chosen per query (the paper's future work): the level whose matched
 segments best cover the relevant points (highest IoU), so a phrase for a whole object takes the
 object, and a phrase for a part takes the parts where the hierarchy has them.
@@ -125,6 +132,27 @@ def vocabulary_relevancy(
     return (1.0 / (1.0 + np.exp(-temperature * lead / scale))).reshape(features.shape[:-1])
 
 
+def attribute_variants(phrase: str, groups: dict[str, list[str]]) -> list[str]:
+    """The phrase with each word of an attribute group swapped for every other word of that group
+    ("the red chair" -> "the blue chair", ...); [] where it holds none."""
+    words = phrase.split()
+    variants = []
+    for i, word in enumerate(words):
+        for group in groups.values():
+            if word.lower() in group:
+                variants += [" ".join([*words[:i], other, *words[i + 1 :]]) for other in group if other != word.lower()]
+    return variants
+
+
+def attribute_gate(features: np.ndarray, query: np.ndarray, variants: np.ndarray) -> np.ndarray:
+    """[...] bool: where features [..., C] are at least as similar to the unit query [C] as to every
+    unit variant [V, C] of it (all True without variants)."""
+    if not len(variants):
+        return np.ones(features.shape[:-1], bool)
+    flat = _unit(features)
+    return ((flat @ query) >= (flat @ variants.T).max(-1)).reshape(features.shape[:-1])
+
+
 @dataclass(frozen=True)
 class PhraseRule:
     """How much a phrase applies to features, by one of the two rules (module docstring)."""
@@ -139,8 +167,17 @@ class PhraseRule:
     gate_margin: float = 0.0
     spread: float = 1.0  # `text_spread` of the vocabulary
 
-    def __call__(self, features: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, float]:
-        """features [..., C], a unit query [C] -> relevancy [...] and the value at which it matches."""
+    def __call__(
+        self, features: np.ndarray, query: np.ndarray, variants: np.ndarray | None = None
+    ) -> tuple[np.ndarray, float]:
+        """features [..., C], a unit query [C] and its attribute variants [V, C] (None or none: no
+        contrast) -> relevancy [...] and the value at which it matches (0 where a variant fits better)."""
+        rel, threshold = self._relevancy(features, query)
+        if variants is not None and len(variants):
+            rel = np.where(attribute_gate(features, query, variants), rel, 0.0)
+        return rel, threshold
+
+    def _relevancy(self, features: np.ndarray, query: np.ndarray) -> tuple[np.ndarray, float]:
         if self.vocabulary is not None:
             named = named_prompts(
                 query, self.vocabulary, self.meanings, self.negatives, self.own_margin, self.gate_margin, self.spread

@@ -15,7 +15,15 @@ from omegaconf import DictConfig
 
 from data_modules.classes import ClassSet
 from data_modules.label_colors import class_colors, instance_colors
-from pvlff.inference.phrase_query import by_level, embed, instance_clusters, phrase_rule, scene_points, text_teacher
+from pvlff.inference.phrase_query import (
+    by_level,
+    embed,
+    embed_variants,
+    instance_clusters,
+    phrase_rule,
+    scene_points,
+    text_teacher,
+)
 from pvlff.inference.prompts import prompt_set
 from pvlff.inference.trained_run import open_run
 from pvlff.teachers.base import NoTextEncoderError
@@ -151,7 +159,7 @@ def point_map(cfg: DictConfig) -> tuple[PointMap, PhraseRelevancy | None, tuple[
     rule = phrase_rule(cfg.relevancy, teacher, class_set, semantic)
 
     def phrase_relevancy(phrase: str) -> tuple[np.ndarray, float]:
-        return rule(semantic, embed(teacher, [phrase])[0])
+        return rule(semantic, embed(teacher, [phrase])[0], embed_variants(teacher, cfg.relevancy, phrase))
 
     return points, phrase_relevancy, class_set.names
 
