@@ -5,6 +5,7 @@ stand-in cut by the image (outlines made of the view's superpixels)."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -216,3 +217,24 @@ def test_attribute_and_part_phrases_are_scored_against_the_objects_that_have_the
         assert len({objects[i]["colour"] for i in kin} | {objects[i]["material"] for i in kin}) > 2
     pillows = phrases["part"]["the pillow"]
     assert {small_scene.metadata["parts"][p]["name"] for p in np.unique(small_scene.points.part[pillows])} == {"pillow"}
+
+
+def test_described_lseg_gives_the_same_features_on_one_thread_as_on_several(
+    lseg, small_scene, small_scene_dir, tmp_path
+):
+    """The features do not hang on how the linear algebra splits its work (a null space read off an
+    SVD did: its basis is any, and the gap moved with the thread count)."""
+    import os
+    import subprocess
+    import sys
+
+    out = tmp_path / "one_thread.npy"
+    code = (
+        "import sys, numpy as np; sys.path.insert(0, 'tests'); from test_teachers import _teacher;"
+        "from data_modules.readers.builtin import read_scene;"
+        f"s = read_scene({str(small_scene_dir)!r}); t = _teacher('vl', 'described_lseg'); t.prepare(s);"
+        f"np.save({str(out)!r}, t(s.frame(4)))"
+    )
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    subprocess.run([sys.executable, "-c", code], check=True, env=env, cwd=Path(__file__).resolve().parents[1])
+    np.testing.assert_allclose(np.load(out), lseg(small_scene.frame(4)), atol=1e-4)

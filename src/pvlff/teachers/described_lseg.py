@@ -11,9 +11,9 @@ A cell's feature is what its low-resolution footprint shows:
   fixed to the surface (partly per view), more where objects are seen small, the content leans
   towards another object of the room that looks like it (its colour) or reads like it (its
   description), picked per surface cell;
-- a modality gap shared by all image features (a direction no description of the room takes),
-  which keeps cosines CLIP-low, and structured noise: low-rank, spatially smooth, part fixed to the
-  surface and part per view, plus a little independent noise.
+- a modality gap shared by all image features (a direction outside the principal subspace of the
+  room's descriptions), which keeps cosines CLIP-low, and structured noise: low-rank, spatially
+  smooth, part fixed to the surface and part per view, plus a little independent noise.
 Nothing is cut at a GT border: no class or instance id is read, only the rendered colour, the
 depth and the part map the renderer made (what each pixel shows), with the room's descriptions.
 """
@@ -29,6 +29,7 @@ from scipy.special import ndtri
 from data_modules.camera import backproject
 from data_modules.scene import Frame, Scene
 from pvlff.teachers.base import TextAlignedTeacher
+from pvlff.teachers.realistic_lseg import mean_colours
 from pvlff.teachers.surface_noise import cell_values, noise_spread, smooth_noise
 from pvlff.teachers.text import SentenceTextEncoder
 
@@ -45,6 +46,7 @@ class DescribedLSeg(TextAlignedTeacher):
         part_weight: float,
         visible_pixels: float,
         text_share: float,
+        gap_rank: int,
         error_share: float,
         small_error_share: float,
         error_scale: float,
@@ -63,7 +65,7 @@ class DescribedLSeg(TextAlignedTeacher):
         self.name, self.text, self.seed = name, text_encoder, seed
         self.downscale, self.blur_cells = downscale, blur_cells
         self.context_cells, self.context_weight, self.part_weight = context_cells, context_weight, part_weight
-        self.visible_pixels, self.text_share = visible_pixels, text_share
+        self.visible_pixels, self.text_share, self.gap_rank = visible_pixels, text_share, gap_rank
         self.error_share, self.small_error_share = error_share, small_error_share
         self.error_scale, self.view_share, self.error_weight = error_scale, view_share, error_weight
         self.confuser_scale, self.confusers = confuser_scale, confusers
@@ -90,16 +92,17 @@ class DescribedLSeg(TextAlignedTeacher):
         part_emb = self.text.encode([p["description"] for p in parts])  # [P, C]
         sig = self._obj_emb[self._part_object] + self.part_weight * part_emb
         self._signature = sig / np.linalg.norm(sig, axis=1, keepdims=True)  # [P, C]
-        # the modality gap: one unit direction no description of the room takes
+        # the modality gap: one unit direction outside the principal subspace of the room's
+        # descriptions (a projector, unique whatever basis the SVD returns on this machine)
         rng = np.random.default_rng(self.seed)
-        basis = np.concatenate([self._obj_emb.T, part_emb.T], 1)  # [C, O + P]
-        u, s, _ = np.linalg.svd(basis, full_matrices=True)
-        null = u[:, int((s > 1e-6 * s[0]).sum()) :]  # [C, C - rank]
-        gap = null @ rng.normal(size=null.shape[1])
+        u = np.linalg.svd(np.concatenate([self._obj_emb, part_emb]).T, full_matrices=False)[0]  # [C, O + P]
+        top = u[:, : min(self.gap_rank, u.shape[1])]
+        gap = (draw := rng.normal(size=self.dim)) - top @ (top.T @ draw)
         self._gap = gap / np.linalg.norm(gap)
         q, _ = np.linalg.qr(rng.normal(size=(self.dim, self.noise_rank)))
         self._noise_axes = q.T  # [r, C] orthonormal
-        self._obj_colour = _object_colours(scene, self._part_object, len(objects))  # [O, 3]
+        shown = np.where(scene.part >= 0, self._part_object[np.maximum(scene.part, 0)], -1)  # [N, H, W] objects
+        self._obj_colour = mean_colours(shown, scene.rgb, len(objects))  # [O, 3]
         self._room = zlib.crc32(scene.name.encode())
         self._scene = scene
 
@@ -204,15 +207,3 @@ def _view_noise(shape: tuple[int, int], view: int, seed: int) -> np.ndarray:
     v, u = np.meshgrid(np.arange(h), np.arange(w), indexing="ij")
     pixels = np.stack([u, v, np.full_like(u, 1000 * view)], -1) / (max(h, w) / 6)
     return smooth_noise(pixels, 1.0, seed)
-
-
-def _object_colours(scene: Scene, part_object: np.ndarray, num_objects: int, stride: int = 4) -> np.ndarray:
-    """[O, 3] the mean rendered colour in [0, 1] of each object over the scene's frames (every
-    `stride`-th pixel); an object never seen takes grey."""
-    part = scene.part[:, ::stride, ::stride].reshape(-1)
-    shows = part >= 0
-    obj = part_object[part[shows]]
-    rgb = scene.rgb[:, ::stride, ::stride].reshape(-1, 3)[shows].astype(np.float64) / 255.0
-    count = np.bincount(obj, minlength=num_objects)
-    sums = np.stack([np.bincount(obj, rgb[:, c], minlength=num_objects) for c in range(3)], -1)
-    return np.where(count[:, None] > 0, sums / np.maximum(count, 1)[:, None], 0.5)

@@ -123,14 +123,20 @@ class RealisticLSeg(TextAlignedTeacher):
         return (feats + rng.normal(0.0, self.noise_std, feats.shape)).astype(np.float32)
 
 
-def class_colours(scene: Scene, num_classes: int, stride: int = 4) -> np.ndarray:
-    """[K, 3] the mean colour in [0, 1] of each class over a scene's frames (every `stride`-th
-    pixel); a class never seen takes grey."""
-    sem = scene.semantic[:, ::stride, ::stride].reshape(-1).astype(np.int64)
-    rgb = scene.rgb[:, ::stride, ::stride].reshape(-1, 3).astype(np.float64) / 255.0
-    count = np.bincount(sem, minlength=num_classes)[:num_classes]
-    sums = np.stack([np.bincount(sem, rgb[:, c], minlength=num_classes)[:num_classes] for c in range(3)], -1)
-    return np.where(count[:, None] > 0, sums / np.maximum(count, 1)[:, None], 0.5)
+def class_colours(scene: Scene, num_classes: int) -> np.ndarray:
+    """[K, 3] the mean colour in [0, 1] of each class over a scene's frames."""
+    return mean_colours(scene.semantic, scene.rgb, num_classes)
+
+
+def mean_colours(labels: np.ndarray, rgb: np.ndarray, count: int, stride: int = 4) -> np.ndarray:
+    """[L, 3] the mean colour in [0, 1] of each label 0..L-1 of `labels` [N, H, W] (negative: none)
+    in the frames `rgb` [N, H, W, 3], over every `stride`-th pixel; a label never seen takes grey."""
+    flat = labels[:, ::stride, ::stride].reshape(-1).astype(np.int64)
+    seen = flat >= 0
+    flat, pixels = flat[seen], rgb[:, ::stride, ::stride].reshape(-1, 3)[seen].astype(np.float64) / 255.0
+    n = np.bincount(flat, minlength=count)[:count]
+    sums = np.stack([np.bincount(flat, pixels[:, c], minlength=count)[:count] for c in range(3)], -1)
+    return np.where(n[:, None] > 0, sums / np.maximum(n, 1)[:, None], 0.5)
 
 
 def confusable_classes(emb: np.ndarray, colour: np.ndarray, void_id: int, n: int) -> np.ndarray:
