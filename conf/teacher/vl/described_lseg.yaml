@@ -18,7 +18,7 @@ part_weight: 0.5  # a part's own description against its object's ("a white fabr
 visible_pixels: 150  # an object this many pixels large in a view is seen half clearly
 text_share: 0.48  # the text direction's part of a feature beside the modality gap (cosines CLIP-low)
 gap_rank: 64  # the gap lies outside the room's descriptions' top principal directions, this many
-error_share: 0.2  # share of a clearly seen surface leaning towards a look-alike
+error_share: 0.17  # share of a clearly seen surface leaning towards a look-alike
 small_error_share: 0.5  # the same where objects are seen small
 error_scale: 0.35  # metres: size of the error regions on the surface
 view_share: 0.15  # part of the error and noise fields drawn anew per view
