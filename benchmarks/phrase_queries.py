@@ -26,7 +26,7 @@ from hydra import compose, initialize_config_dir
 from results_file import write_result
 
 from pvlff.config import config_dir
-from pvlff.inference.phrase_query import embed, text_teacher
+from pvlff.inference.phrase_query import attribute_groups, embed, text_teacher
 from pvlff.inference.prompts import prompt_set
 from pvlff.inference.relevancy import PhraseRule, attribute_variants, spread_of, text_spread
 from pvlff.inference.trained_run import load_field
@@ -138,8 +138,7 @@ def score_run(run: Path, args, defaults) -> dict:
     queries, negatives = embed(teacher, words), embed(teacher, list(defaults.negatives))
     vocabulary = prompt_set("classes", classes, None, [], None, len(classes)).encode(teacher)
     unit = feats / np.linalg.norm(feats, axis=1, keepdims=True)
-    groups = {k: [str(w) for w in v] for k, v in defaults.attributes.items()}
-    variants = {w: embed(teacher, attribute_variants(w, groups)) for w in words}
+    variants = {w: embed(teacher, attribute_variants(w, attribute_groups(defaults))) for w in words}
     rows = {}
     grid = rules_of(args, defaults, negatives, vocabulary, unit @ negatives.T)
     for (key, rule), contrast in itertools.product(grid.items(), (False, True)):

@@ -238,3 +238,19 @@ def test_an_attribute_picks_out_the_objects_that_have_it_and_an_absent_one_littl
         feats, text.encode(["the red chair"])[0], text.encode(attribute_variants("the red chair", groups))
     )
     assert rel[0] >= threshold and rel[1] == 0.0  # the blue chair's relevancy is gated to nothing
+
+
+def test_the_attribute_contrast_is_a_switch_of_the_relevancy_settings():
+    from pvlff.inference.phrase_query import embed_variants
+
+    class Words:  # a text side that embeds each word as its own axis
+        dim = 64
+
+        def encode_text(self, words):
+            return np.eye(self.dim)[[hash(w) % self.dim for w in words]]
+
+    cfg = compose_config("query", ["phrases=[x]"]).relevancy
+    assert not cfg.attribute_contrast and len(embed_variants(Words(), cfg, "the red chair")) == 0
+    cfg.attribute_contrast = True
+    assert len(embed_variants(Words(), cfg, "the red chair")) == len(cfg.attributes.colour) - 1
+    assert len(embed_variants(Words(), cfg, "the chair")) == 0

@@ -25,10 +25,12 @@ temperature: 10.0  # on cosine similarities (LERF: 1, which keeps relevancy with
 # class names match their class at IoU 0.60 on room-s0, where 0.95 (fitted to the clean
 # stand-in's exact embeddings) matched nothing
 threshold: 0.7
-# attribute words, by group: a phrase holding one ("the red chair") matches only where the features
-# are at least as similar to it as to the same phrase with each other word of its group ("the blue
-# chair"); {}: no contrast
-attributes:
+# the attribute contrast: a phrase holding an attribute word ("the red chair") matches only where the
+# features are at least as similar to it as to the same phrase with each other word of its group
+# ("the blue chair"). Off until the dev rooms show it helps (on room-s0 with the described stand-ins
+# it lifted some colours and lost others: benchmarks/RESULTS.md, "Phrase queries")
+attribute_contrast: false
+attributes:  # the words, by group
   colour: [red, orange, yellow, green, blue, purple, pink, brown, beige, white, grey, black]
   material: [wooden, fabric, metal, ceramic, stone, plastic, glass, leather, painted]
   size: [small, large]

@@ -79,10 +79,16 @@ def embed(teacher, words: list[str]) -> np.ndarray:
     return emb / np.maximum(np.linalg.norm(emb, axis=1, keepdims=True), 1e-12)
 
 
+def attribute_groups(relevancy_cfg: DictConfig) -> dict[str, list[str]]:
+    """`relevancy.attributes` as plain lists of lower-case words."""
+    return {k: [str(w).lower() for w in v] for k, v in relevancy_cfg.attributes.items()}
+
+
 def embed_variants(teacher, relevancy_cfg: DictConfig, phrase: str) -> np.ndarray:
-    """[V, C] unit embeddings of a phrase's attribute variants (`relevancy.attributes`; V may be 0)."""
-    groups = {k: [str(w) for w in v] for k, v in relevancy_cfg.attributes.items()}
-    return embed(teacher, attribute_variants(phrase, groups))
+    """[V, C] unit embeddings of a phrase's attribute variants (V = 0 without them, or with
+    `relevancy.attribute_contrast` off)."""
+    words = attribute_variants(phrase, attribute_groups(relevancy_cfg)) if relevancy_cfg.attribute_contrast else []
+    return embed(teacher, words)
 
 
 RULES = ("lerf", "vocabulary")

@@ -17,7 +17,8 @@ Two rules (`relevancy.rule`):
   that names no prompt ("a piano" in a room of furniture) falls back to `lerf`, which keeps any
   phrase open to the field.
 
-Either rule may contrast a phrase's attributes (`relevancy.attributes`): a phrase holding a word
+Either rule may contrast a phrase's attributes (`relevancy.attribute_contrast`, the words by group
+in `relevancy.attributes`): a phrase holding a word
 of an attribute group ("the red chair": a colour) matches only where the features are at least
 as similar to it as to every variant with another word of that group ("the blue chair", "the
 green chair", ...), so an attribute picks out the objects that have it without an absolute cosine,
