@@ -18,6 +18,7 @@ from data_modules.camera import PINHOLE, backproject, pixel_rays, project
 from data_modules.ply import write_ply
 from data_modules.readers.nerfstudio import write_nerfstudio
 from data_modules.scene import SceneFormatError
+from data_modules.teacher_cache import scene_fingerprint
 from pvlff.inference.phrase_query import scene_points
 from pvlff.model.bounds import SceneCube
 
@@ -58,6 +59,11 @@ def test_a_built_in_scene_makes_the_round_trip(small_scene, capture):
     np.testing.assert_array_equal(scene.points.xyz, small_scene.points.xyz)
     assert scene.classes.names == small_scene.classes.names
     assert scene.metadata["has_depth"] and scene.metadata["metres_per_unit"] == 1.0
+    # what the room says of itself travels too, so teachers see the same scene (one cache entry)
+    np.testing.assert_array_equal(scene.part, small_scene.part)
+    np.testing.assert_array_equal(scene.points.part, small_scene.points.part)
+    assert scene.metadata["objects"] == small_scene.metadata["objects"]
+    assert scene_fingerprint(scene) == scene_fingerprint(small_scene)
 
 
 def test_rays_are_the_ones_nerfstudio_casts(capture):

@@ -5,6 +5,9 @@ the SAM stand-in's per-frame thing coverage 0.55-0.70."""
 
 from __future__ import annotations
 
+import importlib
+from pathlib import Path
+
 import pytest
 from omegaconf import OmegaConf
 
@@ -15,10 +18,12 @@ from pvlff.generation import generate
 
 
 @pytest.fixture(scope="module")
-def drawn_room(tmp_path_factory, benchmark_module):
+def drawn_room(tmp_path_factory):
     rooms = OmegaConf.to_container(OmegaConf.load(config_dir() / "suite" / "dev_drawn.yaml"))["rooms"]
     room = next(r for r in rooms if r["seed"] == 202)
-    overrides = benchmark_module("suite").scene_overrides(room)
+    with pytest.MonkeyPatch.context() as patch:  # the benchmarks import each other as top-level modules
+        patch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
+        overrides = importlib.import_module("suite").scene_overrides(room)
     out = tmp_path_factory.mktemp("outputs")
     return read_scene(generate(compose_config("generate", [f"paths.output_root={out}", "progress=false", *overrides])))
 

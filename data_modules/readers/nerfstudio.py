@@ -24,7 +24,8 @@ unless `metres_per_unit` says it, and the scene is read in its own units with a 
 
 pvlff's own keys (ignored by nerfstudio) carry what the format has no place for, so that a
 built-in scene makes the round trip: per frame `pvlff_semantic_path` and `pvlff_instance_path`
-(16-bit PNG class and instance ids), and top-level `pvlff` {classes, split, points, name}.
+(16-bit PNG class and instance ids) and `pvlff_part_path` (1 + the part, 0 none), and top-level
+`pvlff` {classes, split, points, name, objects, parts}.
 """
 
 from __future__ import annotations
@@ -196,6 +197,7 @@ def read_nerfstudio(
     if any(with_depth) and not all(with_depth):
         raise SceneFormatError(f"{json_path}: depth_file_path is given for some frames only (all or none)")
     labelled = own.get("classes") is not None and any("pvlff_semantic_path" in f for f in frames_meta)
+    with_parts = labelled and own.get("parts") is not None and all("pvlff_part_path" in f for f in frames_meta)
     target = ClassSet.from_config(own["classes"]) if labelled else None
     unit = metres_per_unit if metres_per_unit is not None else (1.0 if all(with_depth) else None)
     if unit is None:
@@ -248,6 +250,10 @@ def read_nerfstudio(
                 ids = read_image(label_path, (np.uint16, np.uint8), None, f"{where}: its {kind}").astype(np.int32)
                 _same_size(ids, colour, f"{where}: its {kind} {label_path.name}")
                 frame[key] = _resample(ids, maps, size, True)
+            if with_parts:
+                part = read_image(root / f["pvlff_part_path"], (np.uint16,), None, f"{where}: its pvlff_part_path")
+                _same_size(part, colour, f"{where}: its pvlff_part_path")
+                frame["part"] = _resample(part.astype(np.int32), maps, size, True) - 1
             if frame["semantic"].max() >= len(target):
                 raise SceneFormatError(f"{where}: class id {frame['semantic'].max()} is not in {target.name!r}")
         frames.append(frame)
@@ -272,6 +278,7 @@ def read_nerfstudio(
             classes=target,
             semantic=stack("semantic", np.int32) if labelled else None,
             instance=stack("instance", np.int32) if labelled else None,
+            part=stack("part", np.int32) if with_parts else None,
             points=points,
             sparse_points=sparse,
             metadata={
@@ -279,6 +286,7 @@ def read_nerfstudio(
                 "has_depth": all(with_depth),
                 "metres_per_unit": unit,
                 "applied_transform": meta.get("applied_transform"),
+                **({"objects": own["objects"], "parts": own["parts"]} if with_parts else {}),
             },
         )
     except ValueError as e:
@@ -295,6 +303,7 @@ def write_nerfstudio(scene: Scene, directory: Path) -> Path:
     frames = []
     with atomic_directory(Path(directory)) as tmp:
         subs = ("images", "depth") + (("semantic", "instance") if scene.semantic is not None else ())
+        subs += ("part",) if scene.part is not None else ()
         for sub in subs:
             (tmp / sub).mkdir()
         for i, fid in enumerate(scene.frame_ids):
@@ -311,8 +320,13 @@ def write_nerfstudio(scene: Scene, directory: Path) -> Path:
                 cv2.imwrite(str(tmp / "semantic" / name), scene.semantic[i].astype(np.uint16))
                 cv2.imwrite(str(tmp / "instance" / name), scene.instance[i].astype(np.uint16))
                 frame |= {"pvlff_semantic_path": f"semantic/{name}", "pvlff_instance_path": f"instance/{name}"}
+            if scene.part is not None:
+                cv2.imwrite(str(tmp / "part" / name), (scene.part[i] + 1).astype(np.uint16))
+                frame["pvlff_part_path"] = f"part/{name}"
             frames.append(frame)
         own = {"name": scene.name, "split": {k: v.tolist() for k, v in scene.split.items()}}
+        if scene.part is not None:  # what a room that describes itself says of its objects and parts
+            own |= {"objects": scene.metadata["objects"], "parts": scene.metadata["parts"]}
         if scene.classes is not None:
             own["classes"] = scene.classes.to_config()
         if scene.points is not None:
