@@ -153,7 +153,7 @@ def test_frames_of_other_sizes_are_read_into_one_camera(small_scene, capture, tm
 
     out = edit(capture, tmp_path, bigger_first_frame)
     name = f"{small_scene.frame_ids[1]}.png"
-    for folder in ("images", "depth", "semantic", "instance"):
+    for folder in ("images", "depth", "semantic", "instance", "part"):
         img = cv2.imread(str(out / folder / name), cv2.IMREAD_UNCHANGED)
         cv2.imwrite(str(out / folder / name), img.repeat(2, 0).repeat(2, 1))
     scene = read(out)
