@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from test_teachers import _teacher
 
-from data_modules.procedural.descriptions import colour_name
+from data_modules.procedural.descriptions import colour_name, describe_room
 from data_modules.readers.builtin import read_scene
 from pvlff.teachers.image_sam import _Superpixels
 
@@ -91,12 +91,29 @@ def test_a_generated_room_describes_its_objects_and_parts(small_scene, small_sce
     np.testing.assert_array_equal(again.part, small_scene.part)
 
 
-def test_sizes_are_ranked_within_a_kind(small_scene):
-    from data_modules.procedural.descriptions import LARGE, SMALL
+def test_sizes_are_ranked_within_a_kind():
+    """Within a kind, every object called small is smaller than every one called large, and a kind
+    of one object is medium."""
+    from conftest import compose_config
+    from data_modules.classes import ClassSet
+    from data_modules.procedural.generator import scene_rngs
+    from data_modules.procedural.layout import build_room
 
-    assert SMALL < 1 < LARGE
-    boxes = [o for o in small_scene.metadata["objects"] if o["noun"] == "box"]
-    assert len({o["size"] for o in boxes}) > 1  # boxes of a room differ in size
+    cfg = compose_config("generate", [])
+    room = build_room(cfg.scene, ClassSet.from_config(cfg.classes), scene_rngs(0)[0])
+    objects = describe_room(room)["objects"]
+    volume = np.prod(2 * room.boxes.bounds.half, axis=1)
+    ranked = 0
+    for noun in {o["noun"] for o in objects}:
+        kin = [i for i, o in enumerate(objects) if o["noun"] == noun]
+        small = [volume[i] for i in kin if objects[i]["size"] == "small"]
+        large = [volume[i] for i in kin if objects[i]["size"] == "large"]
+        if len(kin) == 1:
+            assert objects[kin[0]]["size"] == "medium", noun
+        if small and large:
+            assert max(small) < min(large), noun
+            ranked += 1
+    assert ranked >= 1  # the default room has a kind with both
 
 
 def test_described_lseg_reads_descriptions_not_labels(lseg, small_scene):

@@ -131,10 +131,11 @@ def _depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
 
 
 def _parts(path: Path, shape: tuple[int, int], count: int) -> np.ndarray:
+    """[H, W] int32 the part each pixel shows (-1: none) from its 1-based PNG."""
     stored = _image(path, shape, (np.uint16,))
     if stored.max() > count:
         raise SceneFormatError(f"{path}: part {stored.max() - 1} is not among the {count} parts of metadata.parts")
-    return stored
+    return stored.astype(np.int32) - 1
 
 
 def write_labelled_points(path: Path, p: LabelledPoints) -> None:
@@ -221,7 +222,7 @@ def read_scene(path: Path) -> Scene:
             classes=classes,
             semantic=stack_consumed(semantic, np.int32) if labelled else None,
             instance=stack_consumed(instance, np.int32) if labelled else None,
-            part=stack_consumed(part, np.int32) - 1 if with_parts else None,
+            part=stack_consumed(part, np.int32) if with_parts else None,
             points=read_labelled_points(directory / manifest["points"], classes) if manifest["points"] else None,
             metadata=manifest.get("metadata", {}),
         )

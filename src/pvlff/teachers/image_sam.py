@@ -26,6 +26,7 @@ from skimage.segmentation import felzenszwalb
 
 from data_modules.scene import Frame, Scene
 from pvlff.teachers.base import InstanceTeacher, filter_masks
+from pvlff.teachers.realistic_lseg import mean_colours
 from pvlff.teachers.realistic_sam import camera_cell_draw
 
 # decision streams of an object, each its own draw
@@ -122,19 +123,22 @@ class ImageSam(InstanceTeacher):
                 leak = self._draw(o, LEAK, camera) < self.leak_probability
                 masks.append(view.leak(whole, self.leak_contrast, self.depth_step) if leak else view.mask(whole))
             if level >= 1:
+                whole_area = view.area[whole].sum()
                 for p in np.unique(frame.part[on]):
                     part = view.mask(view.snap(frame.part == p, self.take_share))
-                    if part.any() and part.sum() < 0.9 * view.mask(whole).sum():
+                    if part.any() and part.sum() < 0.9 * whole_area:
                         masks.append(part)
                         if level == 3:
                             masks.extend(
                                 fine == s for s in np.unique(fine[part]) if (fine == s).sum() < 0.9 * part.sum()
                             )
-        for i, a in enumerate(sorted(taken)):  # touching objects also given as one mask
-            for b in sorted(taken)[i + 1 :]:
-                near = ndimage.binary_dilation(view.mask(taken[a]), iterations=2) & view.mask(taken[b])
-                if near.any() and self._draw(a * 65536 + b, MERGE, camera) < self.merge_probability:
-                    masks.append(view.mask(taken[a] | taken[b]))
+        found = sorted(taken)
+        pixels = {o: view.mask(taken[o]) for o in found}
+        grown = {o: ndimage.binary_dilation(pixels[o], iterations=2) for o in found}
+        for i, a in enumerate(found):  # touching objects also given as one mask
+            for b in found[i + 1 :]:
+                if (grown[a] & pixels[b]).any() and self._draw(a * 65536 + b, MERGE, camera) < self.merge_probability:
+                    masks.append(pixels[a] | pixels[b])
         rng = np.random.default_rng([self.seed, frame.index])
         for s in np.unique(fine):  # texture regions, wherever they lie
             if rng.random() < self.texture_probability:
@@ -155,8 +159,7 @@ class _Superpixels:
         n = int(self.segments.max()) + 1
         flat = self.segments.ravel()
         self.area = np.bincount(flat, minlength=n)
-        rgb = frame.rgb.reshape(-1, 3).astype(np.float64) / 255.0
-        self.colour = np.stack([np.bincount(flat, rgb[:, c], minlength=n) for c in range(3)], -1) / self.area[:, None]
+        self.colour = mean_colours(self.segments[None], frame.rgb[None], n, stride=1)  # [S, 3] in [0, 1]
         self.depth = np.bincount(flat, frame.depth.ravel().astype(np.float64), minlength=n) / self.area
         pairs = np.concatenate(
             [
@@ -180,10 +183,8 @@ class _Superpixels:
     def leak(self, chosen: np.ndarray, contrast: float, depth_step: float) -> np.ndarray:
         """[H, W] the chosen superpixels and every touching one of nearly their colour (largest
         channel difference under `contrast`) with no relative depth jump over `depth_step`."""
-        grown = chosen.copy()
-        for s in np.flatnonzero(chosen):
-            near = self.touch[s] & ~chosen
-            alike = np.abs(self.colour - self.colour[s]).max(-1) < contrast
-            level = np.abs(self.depth - self.depth[s]) < depth_step * self.depth[s]
-            grown |= near & alike & level
-        return self.mask(grown)
+        inside = np.flatnonzero(chosen)  # [I] against every superpixel [S]: [I, S]
+        near = self.touch[inside] & ~chosen
+        alike = np.abs(self.colour[None] - self.colour[inside, None]).max(-1) < contrast
+        level = np.abs(self.depth[None] - self.depth[inside, None]) < depth_step * self.depth[inside, None]
+        return self.mask(chosen | (near & alike & level).any(0))
