@@ -20,7 +20,7 @@ def test_the_drawn_splits_are_the_rules_draw_and_no_two_splits_share_a_room(suit
     assert dev["split"] == "dev" and [r["seed"] for r in dev["rooms"]] == [0, 1, 2]
     names = lambda split: {f"{r['name']}-s{r['seed']}" for r in split["rooms"]}  # noqa: E731
     seen = names(dev)
-    for split in ("test", "dev_drawn"):
+    for split in ("test", "test2", "dev_drawn"):
         committed = OmegaConf.to_container(OmegaConf.load(suite.SUITE / f"{split}.yaml"))
         assert committed == suite.draw_split(split)  # nobody picked or edited a drawn room
         assert not seen & names(committed)
@@ -29,8 +29,9 @@ def test_the_drawn_splits_are_the_rules_draw_and_no_two_splits_share_a_room(suit
             x, y, z = room["scene"]["room"]["size"]
             assert rule.size.x[0] <= x <= rule.size.x[1] and rule.size.z[0] <= z <= rule.size.z[1]
             assert all(room["scene"]["counts"][c] >= 1 for c in rule.at_least_one)
-    assert len(OmegaConf.load(suite.SUITE / "test.yaml").rooms) >= 5
-    assert not {int(s) for s in rule.splits.test.seeds} & {int(s) for s in rule.splits.dev_drawn.seeds}
+    assert all(len(OmegaConf.load(suite.SUITE / f"{split}.yaml").rooms) >= 5 for split in ("test", "test2"))
+    seeds = [int(s) for drawn in rule.splits.values() for s in drawn.seeds]
+    assert len(seeds) == len(set(seeds))  # every split's own seeds
 
 
 def test_a_rooms_settings_reach_the_generators_config(suite):

@@ -4,7 +4,9 @@
 # cannot be placed (LayoutError) is drawn again from the same generator, at most `redraws` times.
 rule_seed: 20261218
 splits:  # split -> its rooms' name and scene seeds (no two splits, dev included, share a room)
-  test: {name: test, seeds: [100, 101, 102, 103, 104], use: "report here, never tune"}
+  # spent: scored with the stand-ins built from the prompts (realistic_lseg, realistic_sam) up to issue 44
+  test: {name: test, seeds: [100, 101, 102, 103, 104], use: "spent (the stand-ins built from the prompts); report on test2"}
+  test2: {name: test2, seeds: [300, 301, 302, 303, 304], use: "report here, never tune (from the described stand-ins on)"}
   dev_drawn: {name: drawn, seeds: [200, 201, 202], use: "tune here: dev rooms of the test rooms' distribution"}
 redraws: 10
 size:  # metres, uniform, rounded to 0.1

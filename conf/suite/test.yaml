@@ -1,4 +1,4 @@
-# The test rooms, drawn by conf/suite/rule.yaml (benchmarks/suite.py draw): report here, never tune.
+# The test rooms, drawn by conf/suite/rule.yaml (benchmarks/suite.py draw): spent (the stand-ins built from the prompts); report on test2.
 split: test
 rooms:
 - name: test
