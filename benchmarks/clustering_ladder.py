@@ -36,7 +36,7 @@ TWENTY_K = [  # the clustering until issue 15
 ]
 PUBLISHED = ["instances.selection=eom", "instances.min_samples=100"]
 EPSILONS = (0.01, 0.015, 0.02, 0.03)
-QUANTILES = (0.1, 0.13, 0.2, 0.3)
+QUANTILES = (0.1, 0.13, 0.2, 0.3, 0.4, 0.5)
 RUNGS = {  # each spelt out, whatever conf/eval.yaml's defaults
     "leaf, min_samples 10, 20k pixels": TWENTY_K,
     "100k pixels": [*TWENTY_K, "instances.sample=100000"],

@@ -10,7 +10,8 @@ relevancy defaults (conf/query.yaml), once on test runs to report them.
 
 Usage: .venv/bin/python benchmarks/phrase_queries.py RUN_DIR [RUN_DIR ...] [--name NAME]
 [--scales scene 1] [--temperatures ...] [--thresholds ...] (the lerf rule) [--own-margins ...]
-[--gate-margins ...] (the vocabulary rule; its fallback is lerf as conf/query.yaml sets it). Prints a table, writes
+[--gate-margins ...] [--fallback-thresholds ...] (the vocabulary rule; its fallback is lerf at
+conf/query.yaml's temperature, over --scales and these thresholds). Prints a table, writes
 benchmarks/results/phrase_queries_<NAME>.json.
 """
 
@@ -109,17 +110,18 @@ def run_points(run: Path):
 
 def rules_of(args, defaults, negatives: np.ndarray, vocabulary, neg_sims: np.ndarray) -> dict[str, PhraseRule]:
     """The grid of rules to score: lerf over scales x temperatures x thresholds, vocabulary (its
-    Prompts) over own margins x gate margins (its fallback: lerf as conf/query.yaml sets it,
-    `defaults`)."""
+    Prompts) over own margins x gate margins x its fallback's scales x fallback thresholds (lerf
+    at conf/query.yaml's temperature, `defaults`; the thresholds default to its threshold)."""
     rules = {}
     for scale_setting, t, threshold in itertools.product(args.scales, args.temperatures, args.thresholds):
         scale = spread_of(neg_sims) if scale_setting == "scene" else float(scale_setting)
         rules[f"lerf|{scale_setting}|{t}|{threshold}"] = PhraseRule(negatives, t, scale, threshold, None)
     spread = text_spread(vocabulary.embeddings)
-    scale = spread_of(neg_sims) if defaults.scale == "scene" else float(defaults.scale)
-    for margin, gate in itertools.product(args.own_margins, args.gate_margins):
-        rules[f"vocabulary|{margin}|{gate}"] = PhraseRule(
-            negatives, defaults.temperature, scale, defaults.threshold, vocabulary.embeddings,
+    fallbacks = itertools.product(args.scales, args.fallback_thresholds or [defaults.threshold])
+    for margin, gate, (scale_setting, threshold) in itertools.product(args.own_margins, args.gate_margins, fallbacks):
+        scale = spread_of(neg_sims) if scale_setting == "scene" else float(scale_setting)
+        rules[f"vocabulary|{margin}|{gate}|{scale_setting}|{threshold}"] = PhraseRule(
+            negatives, defaults.temperature, scale, threshold, vocabulary.embeddings,
             vocabulary.meanings, margin, gate, spread,
         )  # fmt: skip
     return rules
@@ -171,6 +173,7 @@ def main() -> None:
     parser.add_argument("--thresholds", nargs="+", type=float, default=[0.6, 0.7, 0.8, 0.9, 0.95])
     parser.add_argument("--own-margins", nargs="+", type=float, default=[0.0, 0.25, 0.5])
     parser.add_argument("--gate-margins", nargs="+", type=float, default=[-0.5, 0.0, 0.5, 1.0])
+    parser.add_argument("--fallback-thresholds", nargs="+", type=float, default=None)
     args = parser.parse_args()
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         defaults = compose(config_name="query", overrides=["phrases=[x]"]).relevancy

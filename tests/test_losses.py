@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import math
 
+import pytest
 import torch
 from torch import nn
 
 from conftest import TINY, compose_config
 from pvlff.model.field import build_field
-from pvlff.model.losses import contrastive_loss, depth_loss, rgb_loss, semantic_loss, slow_center_loss
+from pvlff.model.losses import contrastive_loss, depth_loss, depth_weights, rgb_loss, semantic_loss, slow_center_loss
 from pvlff.model.slow_center import EmaCopy, MaskCentres
 
 
@@ -63,6 +64,17 @@ def test_depth_loss_skips_invalid_depth():
 def test_semantic_and_rgb_losses():
     assert semantic_loss(torch.zeros(2, 4), torch.ones(2, 4)).item() == 1.0
     assert rgb_loss(torch.zeros(3, 3), torch.full((3, 3), 0.5)).item() == 0.25
+
+
+def test_near_rays_weigh_more_in_the_semantic_term_and_power_0_is_the_published_loss():
+    depth = torch.tensor([1.0, 2.0, 4.0, 0.0, float("nan")])  # two rays without a depth take the median, 2
+    assert depth_weights(depth, 0.01, 0.0) is None and depth_weights(torch.zeros(3), 0.01, 1.0) is None
+    weights = depth_weights(depth, 0.01, 1.0)
+    torch.testing.assert_close(weights, torch.tensor([1.0, 0.5, 0.25, 0.5, 0.5]) / 0.55)
+    assert weights.mean().item() == pytest.approx(1.0)
+    pred, teacher = torch.zeros(5, 2), torch.tensor([[1.0, 1.0], *[[0.0, 0.0]] * 4])
+    # the near ray's error counts more than under equal weights
+    assert semantic_loss(pred, teacher, weights).item() > semantic_loss(pred, teacher).item() == pytest.approx(0.2)
 
 
 def test_ema_copy_follows_slowly_and_only_the_parts_it_follows():

@@ -63,6 +63,10 @@ occupancy:
 losses:
   weights: {rgb: 1.0, depth: 0.1, semantic: 0.5, contrastive: 0.1}
   min_depth: 0.01
+  # each ray's semantic term weighs depth^-power (mean 1 a batch): a teacher sees a surface more
+  # sharply from nearby (its cells cover less of it, small objects look larger); 0: every ray
+  # alike (published)
+  semantic_depth_power: 0.0
   temperature: 0.1
   group_size: ${data.rays.group_size}
 slow_center:

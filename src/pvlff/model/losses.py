@@ -26,9 +26,24 @@ def depth_loss(pred: torch.Tensor, target: torch.Tensor, min_depth: float) -> to
     return (pred[valid] - target[valid]).abs().mean()
 
 
-def semantic_loss(pred: torch.Tensor, teacher: torch.Tensor) -> torch.Tensor:
-    """L1 between rendered semantic features and the raw teacher features [R, C], divided by C."""
-    return (pred - teacher).abs().sum(-1).mean() / pred.shape[-1]
+def semantic_loss(pred: torch.Tensor, teacher: torch.Tensor, weights: torch.Tensor | None = None) -> torch.Tensor:
+    """L1 between rendered semantic features and the raw teacher features [R, C], divided by C;
+    `weights` [R] (mean 1) weigh the rays, None weighs them equally (published)."""
+    per_ray = (pred - teacher).abs().sum(-1)
+    return (per_ray if weights is None else per_ray * weights).mean() / pred.shape[-1]
+
+
+def depth_weights(depth: torch.Tensor, min_depth: float, power: float) -> torch.Tensor | None:
+    """[R] weights of the rays by their GT depth [R], depth^-power normalised to mean 1: a teacher
+    sees a surface sharper from nearby (its cells cover less of it, its objects look larger), so
+    the near views say more. Rays without a valid depth take the median valid depth; None for
+    power 0 or when no ray has a depth."""
+    valid = depth > min_depth  # False for NaN too
+    if power == 0 or not valid.any():
+        return None
+    filled = torch.where(valid, depth, depth[valid].median())
+    weights = filled.pow(-power)
+    return weights / weights.mean()
 
 
 def contrastive_loss(groups: torch.Tensor, temperature: float, anchors_only: bool) -> torch.Tensor:

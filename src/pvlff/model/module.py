@@ -10,7 +10,15 @@ from lightning import LightningModule
 
 from pvlff.model.bounds import SceneCube
 from pvlff.model.field import build_field
-from pvlff.model.losses import contrastive_loss, depth_loss, psnr, rgb_loss, semantic_loss, slow_center_loss
+from pvlff.model.losses import (
+    contrastive_loss,
+    depth_loss,
+    depth_weights,
+    psnr,
+    rgb_loss,
+    semantic_loss,
+    slow_center_loss,
+)
 from pvlff.model.rendering import camera_rays, composite, midpoints, render_weights, stratified_bins
 from pvlff.model.settings import LossSettings, SamplingSettings, SlowCenterSettings, from_mapping
 from pvlff.model.slow_center import EmaCopy, MaskCentres
@@ -72,7 +80,9 @@ class PanopticFieldModule(LightningModule):
         # checkpoints older than the colour floor rendered the colour at every sample
         sampling = {"render_colour_min_weight": None, **model["sampling"]}
         self.sampling = from_mapping(SamplingSettings, sampling, "model.sampling")
-        self.loss_cfg = from_mapping(LossSettings, model["losses"], "model.losses")
+        # checkpoints older than the depth weighting weighed every ray's semantic term alike
+        losses = {"semantic_depth_power": 0.0, **model["losses"]}
+        self.loss_cfg = from_mapping(LossSettings, losses, "model.losses")
         self.slow_cfg = from_mapping(SlowCenterSettings, model["slow_center"], "model.slow_center")
         self.semantic_rendering, self.background = model["semantic_rendering"], model["background"]
         self.feature_lr = model["feature_lr"]
@@ -228,7 +238,8 @@ class PanopticFieldModule(LightningModule):
             "depth": depth_loss(out["depth"], batch["depth"], w.min_depth),
         }
         if "semantic" in out and "teacher" in batch:
-            terms["semantic"] = semantic_loss(out["semantic"], batch["teacher"])
+            near = depth_weights(batch["depth"], w.min_depth, w.semantic_depth_power)
+            terms["semantic"] = semantic_loss(out["semantic"], batch["teacher"], near)
         if "instance" in out:
             terms["contrastive"] = self._contrastive(out, batch)
         loss = sum(w.weights[k] * v for k, v in terms.items())

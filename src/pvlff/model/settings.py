@@ -46,6 +46,7 @@ class LossSettings:
     temperature: float  # of the contrastive cross-entropy
     group_size: int  # rays per contrastive group: anchor, positive, negatives
     contrastive_anchors_only: bool  # only the anchors learn (published); false: every ray of a group
+    semantic_depth_power: float  # each ray's semantic term weighs (depth)^-power, mean 1 a batch (0: equal, published)
 
 
 @dataclass(frozen=True)
