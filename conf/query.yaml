@@ -15,7 +15,7 @@ phrases: ???  # what to look for, e.g. phrases='[sofa,"the rug"]'
 max_phrases: 32  # more are refused: each costs a relevancy picture per view
 pictures:
   frames: []  # frame ids to picture (as the scene names them); empty: per phrase, the `count` of `views` that see most of its matching points (the views are also those clustered, as pvlff-eval)
-  count: 3
+  count: 3  # 0: no pictures
   depth_tolerance_m: 0.05  # a point is seen by a view where it lies this close to the view's depth
 match:
   level: auto  # auto: per phrase, the hierarchy level whose segments best cover the matching points; or a level (0: the leaves)

@@ -4,8 +4,8 @@ defaults:
   - hydra: default
   - data: builtin
   - classes: panoptic21  # the target class set of real datasets' readers
-  - teacher/vl: realistic_lseg  # the LSeg stand-in that errs as CLIP-family models do (scenes with GT); simulated_lseg: the clean one; openclip, lseg: real
-  - teacher/instance: realistic_sam  # the SAM stand-in that errs as SAM does (scenes with GT); simulated_sam: the clean one; multiscale needs no GT; sam is the real one
+  - teacher/vl: described_lseg  # the LSeg stand-in made of what a view shows (rooms that describe themselves); realistic_lseg: the previous one, built from the prompts; simulated_lseg: the clean one; openclip, lseg: real
+  - teacher/instance: image_sam  # the SAM stand-in whose masks the image cuts (scenes with GT objects); realistic_sam: the previous one, cut at GT borders; simulated_sam: the clean one; multiscale needs no GT; sam is the real one
   - model: pvlff
   - instance_training: published  # or pvlff: this project's (builtin_cpu)
   - trainer: default

@@ -90,7 +90,7 @@ def cache_root(small_scene_dir, tmp_path_factory) -> Path:
     from pvlff.teachers.precompute import precompute
 
     root = tmp_path_factory.mktemp("cache")
-    for vl in ("realistic_lseg", "random_conv"):
+    for vl in ("described_lseg", "random_conv"):
         precompute(
             compose_config(
                 "precompute",

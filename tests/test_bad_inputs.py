@@ -156,7 +156,7 @@ def _entry(cache: Path, teacher: str) -> Path:
 
 
 def test_a_truncated_cache_frame_is_named(cache_copy):
-    entry = _entry(cache_copy, "realistic_lseg")
+    entry = _entry(cache_copy, "described_lseg")
     frame = sorted((entry / "frames").glob("*.npy"))[2]
     _bytes(frame, lambda b: b[: len(b) // 2])
     with pytest.raises(CacheError, match=rf"{frame.name}: cannot be read"):
@@ -164,7 +164,7 @@ def test_a_truncated_cache_frame_is_named(cache_copy):
 
 
 def test_features_with_nan_are_refused(cache_copy):
-    entry = _entry(cache_copy, "realistic_lseg")
+    entry = _entry(cache_copy, "described_lseg")
     frame = sorted((entry / "frames").glob("*.npy"))[1]
     features = np.load(frame)
     features[0, 0, 0] = np.nan
@@ -174,7 +174,7 @@ def test_features_with_nan_are_refused(cache_copy):
 
 
 def test_masks_of_another_scene_are_refused_before_training(small_scene_dir, cache_copy, tmp_path):
-    entry = _entry(cache_copy, "realistic_sam")
+    entry = _entry(cache_copy, "image_sam")
     meta = json.loads((entry / "meta.json").read_text())
     (entry / "meta.json").write_text(json.dumps({**meta, "scene_fingerprint": "another scene"}))
     with pytest.raises(CacheError, match="computed for another scene"):
@@ -183,7 +183,7 @@ def test_masks_of_another_scene_are_refused_before_training(small_scene_dir, cac
 
 
 def test_an_entry_left_half_written_does_not_look_complete(cache_copy):
-    entry = _entry(cache_copy, "realistic_sam")
+    entry = _entry(cache_copy, "image_sam")
     entry.rename(entry.with_name(entry.name + ".partial"))
     with pytest.raises(CacheError, match=r"unfinished \(only .*\.partial exists\); rerun pvlff-precompute"):
         MaskCache(entry)

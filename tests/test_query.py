@@ -55,7 +55,12 @@ def test_a_view_sees_the_points_before_its_depth_and_not_those_behind(small_scen
 
 
 @pytest.fixture(scope="module")
-def answered(run, tmp_path_factory):
+def answered(small_scene_dir, cache_root, tmp_path_factory):
+    # a field of a few steps tells the sofa from the floor when taught by the stand-ins built from
+    # the prompts; the described ones (CLIP-low cosines, context where an object looks small, as
+    # all of the small scene's do) leave it little more than the walls in 60 steps
+    teachers = ["teacher/vl=realistic_lseg", "teacher/instance=realistic_sam"]
+    run = trained_run(small_scene_dir, cache_root, tmp_path_factory.mktemp("prompts") / "run", teachers)
     out = tmp_path_factory.mktemp("query")
     cfg = compose_config(
         "query",
@@ -103,11 +108,12 @@ def test_by_the_vocabulary_rule_a_synonym_matches_the_points_its_name_matches(ru
     assert answers["a piano"]["threshold"] == cfg.relevancy.threshold  # names no class: LERF's answer
 
 
-def test_a_fixed_level_is_kept(run, tmp_path):
+def test_a_fixed_level_is_kept_and_pictures_count_0_draws_none(run, tmp_path):
     cfg = compose_config(
-        "query", [f"run_dir={run}", f"output_dir={tmp_path}", "phrases=[sofa]", "match.level=1", "pictures.count=1"]
+        "query", [f"run_dir={run}", f"output_dir={tmp_path}", "phrases=[sofa]", "match.level=1", "pictures.count=0"]
     )
     assert query(cfg)["phrases"]["sofa"]["level"] == 1
+    assert (tmp_path / "sofa" / "points.ply").is_file() and not (tmp_path / "sofa" / "relevancy.png").exists()
 
 
 @pytest.mark.parametrize(

@@ -59,7 +59,7 @@ def test_a_coded_field_renders_the_teachers_width_from_its_saved_axes(small_scen
     cfg = training_config(small_scene_dir, cache_root, tmp_path, ["trainer.max_steps=30", "model.semantic_code_dim=6"])
     train(cfg)
     module = PanopticFieldModule.load_from_checkpoint(tmp_path / "checkpoints" / "last.ckpt", map_location="cpu")
-    teacher = FeatureCache(next(p for p in cache_root.glob("*/realistic_lseg-*") if p.is_dir()))
+    teacher = FeatureCache(next(p for p in cache_root.glob("*/described_lseg-*") if p.is_dir()))
     code = teacher.code()
     assert module.field.semantic[-1].out_features == 6
     torch.testing.assert_close(module.code_axes, torch.from_numpy(code.axes[:6]), rtol=0, atol=0)
@@ -148,9 +148,9 @@ def test_encoding_an_entry_resumes_after_a_kill_without_running_the_teacher_agai
     with pytest.raises(CacheError, match="unfinished"):
         FeatureCache(partial.with_name(partial.name.removesuffix(".partial")))
     monkeypatch.setattr(teacher_cache.CacheWriter, "write", real_write)
-    from pvlff.teachers.realistic_lseg import RealisticLSeg
+    from pvlff.teachers.described_lseg import DescribedLSeg
 
-    monkeypatch.setattr(RealisticLSeg, "__call__", lambda *a: pytest.fail("the teacher ran again"))
+    monkeypatch.setattr(DescribedLSeg, "__call__", lambda *a: pytest.fail("the teacher ran again"))
     entry = FeatureCache(precompute(cfg)["vl"])
     assert entry.stored_code_dim == 8 and entry.frame(0).shape == entry.shape
 
@@ -159,7 +159,7 @@ def test_training_reads_an_entry_stored_as_codes(small_scene_dir, tmp_path):
     extra = [f"cache_root={tmp_path / 'cache'}", "vl_cache_code_dim=12", "trainer.max_steps=5"]
     cfg = training_config(small_scene_dir, tmp_path / "cache", tmp_path / "run", extra)
     assert train(cfg)["steps"] == 5  # the entry computed on demand, as codes
-    assert list((tmp_path / "cache").glob("*/realistic_lseg-*/codes"))
+    assert list((tmp_path / "cache").glob("*/described_lseg-*/codes"))
 
 
 def test_a_stored_code_wider_than_the_teacher_is_refused_before_the_teacher_runs(small_scene_dir, tmp_path):

@@ -33,13 +33,13 @@ from pvlff.training.fit import train
 ROWS = sorted(p.stem for p in (Path(__file__).parents[1] / "conf" / "ablation").glob("*.yaml"))
 # Table III's switches per row: feature HHE, decoupling, instance feature, slow center, teacher
 TABLE_III = {
-    "1_semantic_on_reconstruction": ("", "", "", "", "realistic_lseg"),
-    "2_instance_feature": ("", "", "✓", "✓", "realistic_lseg"),
-    "3_feature_hhe": ("✓", "", "✓", "✓", "realistic_lseg"),
+    "1_semantic_on_reconstruction": ("", "", "", "", "described_lseg"),
+    "2_instance_feature": ("", "", "✓", "✓", "described_lseg"),
+    "3_feature_hhe": ("✓", "", "✓", "✓", "described_lseg"),
     "4_no_semantic_teacher": ("✓", "", "✓", "✓", "none"),
     "5_dino_teacher": ("✓", "", "✓", "✓", "random_conv"),
-    "6_no_slow_center": ("✓", "✓", "✓", "", "realistic_lseg"),
-    "7_full": ("✓", "✓", "✓", "✓", "realistic_lseg"),
+    "6_no_slow_center": ("✓", "✓", "✓", "", "described_lseg"),
+    "7_full": ("✓", "✓", "✓", "✓", "described_lseg"),
 }
 
 
@@ -78,7 +78,7 @@ def test_the_seven_row_grid_runs_through_a_launcher_into_the_table(launcher, sma
     for row, cells in zip(ROWS, rows, strict=True):
         assert tuple(cells[1:6]) == TABLE_III[row], row
         metrics = json.loads((multirun / str(ROWS.index(row)) / "eval" / "metrics.json").read_text())
-        assert (metrics["miou"] is None) == (TABLE_III[row][4] != "realistic_lseg")
+        assert (metrics["miou"] is None) == (TABLE_III[row][4] != "described_lseg")
         assert (metrics["mcov"] is None) == (TABLE_III[row][2] == "")
         assert cells[-1] == ""  # no failure
     # under the grid, each comparison the paper draws from Table III, judged on this grid's one seed
@@ -341,7 +341,7 @@ def test_an_offline_wandb_run_has_the_metrics_and_the_config(small_scene_dir, ca
     (run,) = (tmp_path / "wandb").glob("offline-run-*/run-*.wandb")
     config, history, _ = wandb_records(run)
     assert config["model"]["feature_hhe"] is True and config["max_steps"] == 6 and config["seed"] == 0
-    assert config["teacher"]["vl"]["name"] == "realistic_lseg"
+    assert config["teacher"]["vl"]["name"] == "described_lseg"
     assert {"train/loss_rgb", "train/loss_contrastive", "train/psnr", "val/psnr", "heldout/psnr"} <= history
 
 

@@ -50,10 +50,10 @@ def test_rows_show_the_switches_the_scores_over_seeds_and_the_failures(tmp_path)
     lines = out["markdown"].split("\n\n")[0].splitlines()
     assert len(lines) == 2 + 3  # header, rule, one row per configuration (seeds pooled)
     full, baseline, failed = lines[2], lines[3], lines[4]
-    assert full.startswith("| ablation=7_full | ✓ | ✓ | ✓ | ✓ | realistic_lseg | 65.0 ± 5.0 |")
+    assert full.startswith("| ablation=7_full | ✓ | ✓ | ✓ | ✓ | described_lseg | 65.0 ± 5.0 |")
     assert "65.0 ± 5.0 (65.0 ± 5.0)" in full and "| 2 |" in full
     assert baseline.startswith(
-        "| ablation=1_semantic_on_reconstruction |  |  |  |  | realistic_lseg | – | – | 40.0 (40.0) |"
+        "| ablation=1_semantic_on_reconstruction |  |  |  |  | described_lseg | – | – | 40.0 (40.0) |"
     )
     assert "| none |" in failed and "3: ValueError: boom" in failed
     assert (

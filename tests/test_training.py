@@ -467,13 +467,13 @@ def test_a_seeded_training_is_the_same_to_the_bit_and_another_seed_is_not(small_
 def test_training_computes_the_teacher_entries_it_lacks_unless_told_not_to(small_scene_dir, tmp_path):
     fresh = tmp_path / "cache"  # no pvlff-precompute ran here
     refused = ["teacher_caches.compute_missing=false", "trainer.max_steps=2"]
-    with pytest.raises(CacheError, match="no vl cache for teacher 'realistic_lseg'"):
+    with pytest.raises(CacheError, match="no vl cache for teacher 'described_lseg'"):
         train(training_config(small_scene_dir, fresh, tmp_path / "refused", refused))
     assert not fresh.exists() or not any(fresh.rglob("meta.json"))
     steps = ["trainer.max_steps=2", "teacher_caches.progress=false"]
     assert train(training_config(small_scene_dir, fresh, tmp_path / "run", steps))["steps"] == 2
     entries = sorted(p.name.split("-")[0] for p in (fresh / "room-s0").iterdir() if (p / "meta.json").is_file())
-    assert entries == ["realistic_lseg", "realistic_sam"]
+    assert entries == ["described_lseg", "image_sam"]
 
 
 @pytest.mark.parametrize("views", ["test", "train"])

@@ -266,8 +266,9 @@ def query(cfg: DictConfig) -> dict:
             rendered_view(module, scene, clusters, f, cfg.chunk, rendered)
             for f in picture_frames(cfg, scene, xyz[relevant])
         ]
-        rels = [rule(v["semantic"], q, variants)[0] for v in views]
-        phrase_picture(folder / "relevancy.png", word, views, rels, match, threshold)
+        if views:  # pictures.count 0: none
+            rels = [rule(v["semantic"], q, variants)[0] for v in views]
+            phrase_picture(folder / "relevancy.png", word, views, rels, match, threshold)
         answers[word] = {
             "points_matching": int(relevant.sum()),
             "threshold": threshold,

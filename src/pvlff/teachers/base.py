@@ -41,7 +41,7 @@ class FeatureTeacher(ABC):
         """[P, C] float32 L2-normalised prompt embeddings in the feature space."""
         raise NoTextEncoderError(
             f"teacher {self.name!r} has no text side: semantic (prompt) queries need a vision-language "
-            "teacher such as teacher/vl=realistic_lseg, openclip or lseg"
+            "teacher such as teacher/vl=described_lseg, openclip or lseg"
         )
 
 
