@@ -26,10 +26,10 @@ semantic_code_mlp: {width: 512, hidden_layers: 2}
 instance_mlp: {width: 128, hidden_layers: 2}
 # the semantic head renders this many principal coordinates of the scene's teacher features,
 # decoded to its width (data_modules.semantic_code); null: the teacher's features themselves
-# (published). 32 chosen on the six dev rooms: the published head's quality within a room's
-# spread (PQ^scene 55.7 against 56.1, mIoU 64.0 against 63.5, mCov 66.1 against 64.9), a step
-# 12% shorter (benchmarks/RESULTS.md)
-semantic_code_dim: 32
+# (published). Chosen again on the six dev rooms with the described stand-ins, whose features
+# carry colour, material, parts and context: a code of 32 keeps a quarter of their variance and
+# costs 2-5 mIoU and 0.05 IoU on names (benchmarks/RESULTS.md), so the default is the full width
+semantic_code_dim: null
 semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
 # the same choice for F_I: per_sample (the paper) or deferred (the trunk composited, decoded once
 # per ray); deferred with a code head of 128: a step 0.72x the published head's, PQ^scene 2.5 and
