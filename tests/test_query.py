@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import warnings
 
 import matplotlib.pyplot as plt
 import numpy as np
@@ -27,6 +28,17 @@ def test_relevancy_is_lerfs_lowest_pairwise_softmax_against_the_negatives():
     q, n = np.exp(2.0 * f @ query_emb), np.exp(2.0 * f @ negatives.T)
     np.testing.assert_allclose(got, (q[..., None] / (q[..., None] + n)).min(-1), rtol=1e-5)
     assert got.shape == (5, 7)
+
+
+def test_relevancy_on_a_small_scale_saturates_without_overflow():
+    from pvlff.inference.relevancy import lerf_relevancy
+
+    sims = np.array([0.9, -0.9, 0.3])  # [3] query similarities
+    negatives = np.array([[-0.9], [0.9], [0.3]])  # [3, 1]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # an overflow in exp would raise here
+        got = lerf_relevancy(sims, negatives, temperature=10.0, scale=0.005)
+    np.testing.assert_allclose(got, [1.0, 0.0, 0.5], atol=1e-12)
 
 
 def test_the_level_is_the_one_whose_segments_cover_the_phrase_whole_objects_or_parts():

@@ -56,8 +56,9 @@ def relevancy(
 
 def lerf_relevancy(query_sim: np.ndarray, negative_sims: np.ndarray, temperature: float, scale: float) -> np.ndarray:
     """`relevancy` from the cosine similarities to the query [N] and to the negatives [N, M]."""
-    # the softmax of two is a sigmoid of the difference: stable for any temperature
-    pair = 1.0 / (1.0 + np.exp(-temperature * (query_sim[:, None] - negative_sims) / scale))
+    # the softmax of two is a sigmoid of the difference, written through tanh so that a small
+    # scale (a scene's spread of a few hundredths) never overflows exp
+    pair = 0.5 + 0.5 * np.tanh(0.5 * temperature * (query_sim[:, None] - negative_sims) / scale)
     return pair.min(-1)
 
 
