@@ -31,14 +31,18 @@ def test_relevancy_is_lerfs_lowest_pairwise_softmax_against_the_negatives():
 
 
 def test_relevancy_on_a_small_scale_saturates_without_overflow():
-    from pvlff.inference.relevancy import lerf_relevancy
+    from pvlff.inference.relevancy import lerf_relevancy, vocabulary_relevancy
 
     sims = np.array([0.9, -0.9, 0.3])  # [3] query similarities
     negatives = np.array([[-0.9], [0.9], [0.3]])  # [3, 1]
+    prompts = np.eye(2)  # [2, 2]: the first named, the second not
+    features = np.array([[1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])  # [3, 2]: lead +1, -1, 0
     with warnings.catch_warnings():
         warnings.simplefilter("error")  # an overflow in exp would raise here
         got = lerf_relevancy(sims, negatives, temperature=10.0, scale=0.005)
+        vocabulary = vocabulary_relevancy(features, np.array([True, False]), prompts, 10.0, 0.005)
     np.testing.assert_allclose(got, [1.0, 0.0, 0.5], atol=1e-12)
+    np.testing.assert_allclose(vocabulary, [1.0, 0.0, 0.5], atol=1e-12)
 
 
 def test_the_level_is_the_one_whose_segments_cover_the_phrase_whole_objects_or_parts():

@@ -56,10 +56,14 @@ def relevancy(
 
 def lerf_relevancy(query_sim: np.ndarray, negative_sims: np.ndarray, temperature: float, scale: float) -> np.ndarray:
     """`relevancy` from the cosine similarities to the query [N] and to the negatives [N, M]."""
-    # the softmax of two is a sigmoid of the difference, written through tanh so that a small
-    # scale (a scene's spread of a few hundredths) never overflows exp
-    pair = 0.5 + 0.5 * np.tanh(0.5 * temperature * (query_sim[:, None] - negative_sims) / scale)
-    return pair.min(-1)
+    # the softmax of two is a sigmoid of the difference
+    return _sigmoid(temperature * (query_sim[:, None] - negative_sims) / scale).min(-1)
+
+
+def _sigmoid(x: np.ndarray) -> np.ndarray:
+    """Written through tanh so that a lead over a small scale (a scene's spread of a few
+    hundredths) never overflows exp."""
+    return 0.5 + 0.5 * np.tanh(0.5 * x)
 
 
 def spread_of(negative_sims: np.ndarray) -> float:
@@ -131,7 +135,7 @@ def vocabulary_relevancy(
         return np.ones(features.shape[:-1])
     sims = flat @ prompts.T
     lead = sims[:, named].max(-1) - sims[:, ~named].max(-1)
-    return (1.0 / (1.0 + np.exp(-temperature * lead / scale))).reshape(features.shape[:-1])
+    return _sigmoid(temperature * lead / scale).reshape(features.shape[:-1])
 
 
 def attribute_variants(phrase: str, groups: dict[str, list[str]]) -> list[str]:
