@@ -272,7 +272,8 @@ def test_the_attribute_contrast_is_a_switch_of_the_relevancy_settings():
             return np.eye(self.dim)[[hash(w) % self.dim for w in words]]
 
     cfg = compose_config("query", ["phrases=[x]"]).relevancy
-    assert not cfg.attribute_contrast and len(embed_variants(Words(), cfg, "the red chair")) == 0
-    cfg.attribute_contrast = True
+    assert cfg.attribute_contrast  # on by default
     assert len(embed_variants(Words(), cfg, "the red chair")) == len(cfg.attributes.colour) - 1
     assert len(embed_variants(Words(), cfg, "the chair")) == 0
+    cfg.attribute_contrast = False
+    assert len(embed_variants(Words(), cfg, "the red chair")) == 0

@@ -17,19 +17,25 @@ vocabulary:
   own_margin: 0.25
   gate_margin: 0.0
 negatives: [object, things, stuff, texture]  # LERF's canonical phrases
-scale: 1.0  # what a cosine lead is measured in: 1 (raw cosines, as LERF) or scene (the spread of the scene's own similarities to the negatives, read from its points without labels)
+# what a cosine lead is measured in: 1 (raw cosines, as LERF) or scene (the spread of the scene's own
+# similarities to the negatives, read from its points without labels, so no cosine of a particular
+# teacher is in the rule: 0.019 on the dev rooms with the described stand-ins)
+scale: scene
 temperature: 10.0  # on cosine similarities (LERF: 1, which keeps relevancy within 0.35-0.65 for the margins seen here)
-# lerf: a point or pixel matches where its relevancy reaches this: 0.7 at temperature 10 is a cosine
-# lead of 0.085 over every negative. Chosen on the dev rooms with the default (realistic) teacher,
-# whose cosines sit within a few hundredths (benchmarks/phrase_queries.py, benchmarks/RESULTS.md):
-# class names match their class at IoU 0.60 on room-s0, where 0.95 (fitted to the clean
-# stand-in's exact embeddings) matched nothing
-threshold: 0.7
+# lerf (and the vocabulary rule's fallback for a phrase naming no prompt): a point or pixel matches
+# where its relevancy reaches this: 0.95 at temperature 10 on the scene's scale is a lead of 0.29
+# spreads over every negative. Chosen on the dev rooms with the described stand-ins
+# (benchmarks/phrase_queries.py on room-s0 and drawn-s200, benchmarks/RESULTS.md): phrases naming
+# nothing in the room match 2.0% of the points at 0.95 (6.1% at most), 2.3% at 0.9, 3.1% at 0.7;
+# names, synonyms and attributes as at scale 1 and threshold 0.7 (the previous default, a cosine lead
+# of 0.085), paraphrases 0.32 against 0.28, parts 0.18 against 0.14
+threshold: 0.95
 # the attribute contrast: a phrase holding an attribute word ("the red chair") matches only where the
 # features are at least as similar to it as to the same phrase with each other word of its group
-# ("the blue chair"). Off until the dev rooms show it helps (on room-s0 with the described stand-ins
-# it lifted some colours and lost others: benchmarks/RESULTS.md, "Phrase queries")
-attribute_contrast: false
+# ("the blue chair"). On the dev rooms with the described stand-ins it lifts attribute phrases from
+# 0.23 to 0.38 IoU (room-s0) and from 0.21 to 0.35 (drawn-s200) and changes no other kind
+# (benchmarks/RESULTS.md, "Phrase queries")
+attribute_contrast: true
 attributes:  # the words, by group
   colour: [red, orange, yellow, green, blue, purple, pink, brown, beige, white, grey, black]
   material: [wooden, fabric, metal, ceramic, stone, plastic, glass, leather, painted]

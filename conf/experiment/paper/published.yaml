@@ -10,6 +10,5 @@ defaults:
 
 model:
   semantic_rendering: per_sample  # as published; deferred (the default) halves a CPU step's cost
-  semantic_code_dim: null  # the teacher's features themselves, as published
   sampling:
     render_colour_min_weight: null  # views' colour at every sample, as published
