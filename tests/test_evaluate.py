@@ -282,9 +282,11 @@ def test_a_synonym_scores_as_its_class_and_a_label_map_scores_only_its_classes(r
     quick = ["panels=false", "points=false"]
     synonyms = evaluate(eval_config(run, tmp_path / "syn", [*quick, "prompts.source=list", f"prompts.words={words}"]))
     # the 2D teachers find the sofa by its synonyms too, if less well than by its name (the
-    # realistic stand-in's features, as a CLIP model's, sit closest to the class's own name)
+    # described stand-in's features, made of the room's descriptions as "a small red fabric sofa",
+    # sit closest to the class's own name, as a CLIP model's do; on this small scene the sofa's IoU
+    # by its name is near the teacher's mIoU, 47)
     by_name, by_synonym = (m["baseline_2d"]["per_class"]["sofa"]["iou"] for m in (metrics, synonyms))
-    assert by_name > 50 and by_synonym > 0.6 * by_name
+    assert by_name > 35 and by_synonym > 0.6 * by_name
     assert synonyms["settings"]["scored_classes"] is None
     label_map = tmp_path / "map.csv"
     label_map.write_text("id,prompt,evaluated,type\n1,wall,1,0\n2,floor,1,0\n3,sofa,1,1\n4,cushion,0,-1\n")

@@ -74,7 +74,8 @@ def test_other_settings_make_a_new_entry_and_keep_the_old(entries, small_scene_d
     root, found = entries
     other = precompute(_cfg(small_scene_dir, root, ["teacher.vl.noise_std=0.05", "~teacher/instance"]))
     assert set(other) == {"vl"} and other["vl"] != found["vl"]
-    assert FeatureCache(found["vl"]).meta["settings"]["noise_std"] == 0.045
+    default = _cfg(small_scene_dir, root).teacher.vl.noise_std  # the default teacher's, not 0.05
+    assert default != 0.05 and FeatureCache(found["vl"]).meta["settings"]["noise_std"] == default
     assert FeatureCache(other["vl"]).meta["settings"]["noise_std"] == 0.05
 
 
