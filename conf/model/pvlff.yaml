@@ -26,9 +26,10 @@ semantic_code_mlp: {width: 512, hidden_layers: 2}
 instance_mlp: {width: 128, hidden_layers: 2}
 # the semantic head renders this many principal coordinates of the scene's teacher features,
 # decoded to its width (data_modules.semantic_code); null: the teacher's features themselves
-# (published). Chosen again on the six dev rooms with the described stand-ins, whose features
-# carry colour, material, parts and context: a code of 32 keeps a quarter of their variance and
-# costs 2-5 mIoU and 0.05 IoU on names (benchmarks/RESULTS.md), so the default is the full width
+# (published), the default: chosen again on the dev rooms with the described stand-ins, whose
+# features carry colour, material, parts and context. A code of 32 keeps a quarter of their
+# variance and costs 2.0-5.2 mIoU (three rooms) and 0.05 IoU on names (room-s0); 64 costs mCov
+# 3.2-4.6 on four rooms (benchmarks/RESULTS.md)
 semantic_code_dim: null
 semantic_rendering: deferred  # per_sample (the paper) or deferred (composite, then decode once per ray)
 # the same choice for F_I: per_sample (the paper) or deferred (the trunk composited, decoded once

@@ -27,8 +27,9 @@ temperature: 10.0  # on cosine similarities (LERF: 1, which keeps relevancy with
 # spreads over every negative. Chosen on the dev rooms with the described stand-ins
 # (benchmarks/phrase_queries.py on room-s0 and drawn-s200, benchmarks/RESULTS.md): phrases naming
 # nothing in the room match 2.0% of the points at 0.95 (6.1% at most), 2.3% at 0.9, 3.1% at 0.7;
-# names, synonyms and attributes as at scale 1 and threshold 0.7 (the previous default, a cosine lead
-# of 0.085), paraphrases 0.32 against 0.28, parts 0.18 against 0.14
+# against scale 1 and threshold 0.7 (the previous default, a cosine lead of 0.085): names and
+# synonyms the same, paraphrases 0.32 against 0.28, parts 0.18 against 0.14, attributes 0.36
+# against 0.39 (with the contrast)
 threshold: 0.95
 # the attribute contrast: a phrase holding an attribute word ("the red chair") matches only where the
 # features are at least as similar to it as to the same phrase with each other word of its group
