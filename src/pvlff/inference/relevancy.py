@@ -38,7 +38,7 @@ import numpy as np
 
 
 def _unit(features: np.ndarray) -> np.ndarray:
-    flat = features.reshape(-1, features.shape[-1]).astype(np.float32)
+    flat = features.reshape(-1, features.shape[-1]).astype(np.float32, copy=False)  # the division copies once
     return flat / np.maximum(np.linalg.norm(flat, axis=-1, keepdims=True), 1e-12)
 
 
