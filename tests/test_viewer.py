@@ -3,6 +3,7 @@ server opened in headless Chromium, a query typed into it and the points it high
 
 from __future__ import annotations
 
+import re
 import shutil
 import socket
 import subprocess
@@ -90,7 +91,7 @@ def free_port() -> int:
 def test_the_viewer_in_a_browser_highlights_the_points_a_typed_query_matches(run, tmp_path):
     port = free_port()
     log = tmp_path / "view.log"
-    args = [f"run_dir={run}", f"port={port}", "relevancy.threshold=0.6", f"hydra.run.dir={tmp_path / 'hydra'}"]
+    args = [f"run_dir={run}", f"port={port}", f"hydra.run.dir={tmp_path / 'hydra'}"]
     code = "from pvlff.cli import view; view()"
     with log.open("w") as out:
         server = subprocess.Popen([sys.executable, "-c", code, *args], stdout=out, stderr=subprocess.STDOUT)
@@ -99,10 +100,13 @@ def test_the_viewer_in_a_browser_highlights_the_points_a_typed_query_matches(run
         assert server.poll() is None, log.read_text()
 
         def answered() -> bool:
-            return "query 'the floor'" in log.read_text()
+            return "query 'the wall'" in log.read_text()
 
-        share = query_in_browser(f"http://127.0.0.1:{port}", "the floor", tmp_path / "viewer.png", answered, 60)
-        assert share > 0.05  # a floor's worth of the picture turned red or grey
+        # the briefly trained field calls most of the room wall, so the phrase matches points
+        share = query_in_browser(f"http://127.0.0.1:{port}", "the wall", tmp_path / "viewer.png", answered, 60)
+        assert share > 0.05  # a wall's worth of the picture turned red or grey
+        hits = re.search(r"query 'the wall': (\d+) of", log.read_text())
+        assert int(hits.group(1)) > 0, log.read_text()
         wait_for(lambda: "camera at" in log.read_text(), 30, "the camera to turn to the matched points")
         assert (tmp_path / "viewer.png").is_file()
     finally:
