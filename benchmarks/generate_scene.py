@@ -53,7 +53,7 @@ def main(overrides: list[str]) -> dict:
     timings["points"] = time.perf_counter() - t
 
     t = time.perf_counter()
-    scene = generate_scene(sc, classes, cfg.seed, progress=False)
+    scene = generate_scene(sc, classes, cfg.seed, False, cfg.sensor)
     timings["total_generate_scene"] = time.perf_counter() - t
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()

@@ -102,3 +102,24 @@ def reproject_depth(depth: np.ndarray, K_from: np.ndarray, K_to: np.ndarray, siz
     np.minimum.at(out, row[inside] * w + col[inside], points[inside, 2].astype(np.float32))
     out[np.isinf(out)] = 0.0
     return out.reshape(h, w)
+
+
+def surface_normals(points: np.ndarray, valid: np.ndarray, camera: np.ndarray) -> np.ndarray:
+    """[H, W, 3] unit normals of a back-projected depth map [H, W, 3] from central differences,
+    each facing the `camera` centre [3] (as convexity reads them); zero where a neighbour is
+    invalid."""
+    dx = np.zeros_like(points)
+    dy = np.zeros_like(points)
+    dx[:, 1:-1] = points[:, 2:] - points[:, :-2]
+    dy[1:-1] = points[2:] - points[:-2]
+    n = np.cross(dx, dy)
+    ok = valid.copy()
+    ok[:, 1:-1] &= valid[:, 2:] & valid[:, :-2]
+    ok[1:-1] &= valid[2:] & valid[:-2]
+    ok[[0, -1]] = False
+    ok[:, [0, -1]] = False
+    norm = np.linalg.norm(n, axis=-1, keepdims=True)
+    n = np.where(ok[..., None] & (norm > 0), n / np.maximum(norm, 1e-12), 0.0)
+    away = ((points - camera) * n).sum(-1) > 0
+    n[away] *= -1
+    return n

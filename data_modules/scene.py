@@ -73,6 +73,10 @@ class Scene:
     points: LabelledPoints | None = None
     sparse_points: np.ndarray | None = None  # [M, 3] float32 unlabelled surface points (structure from motion)
     metadata: dict = field(default_factory=dict)
+    # what a simulated sensor perturbed, kept for scoring only (training never reads them): the
+    # poses the views were taken from and their exact depth
+    true_poses: np.ndarray | None = None  # [N, 4, 4] float64, camera-to-world
+    true_depth: np.ndarray | None = None  # [N, H, W] float32, planar z-depth in metres
 
     def __post_init__(self) -> None:
         n, h, w = self.depth.shape
@@ -89,6 +93,10 @@ class Scene:
             expected["instance"] = (self.instance.shape, (n, h, w))
         if self.part is not None:
             expected["part"] = (self.part.shape, (n, h, w))
+        if self.true_poses is not None:
+            expected["true_poses"] = (self.true_poses.shape, (n, 4, 4))
+        if self.true_depth is not None:
+            expected["true_depth"] = (self.true_depth.shape, (n, h, w))
         for name, (got, want) in expected.items():
             if got != want:
                 raise ValueError(f"Scene {self.name!r}: {name} has shape {got}, expected {want}")

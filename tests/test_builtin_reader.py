@@ -37,7 +37,7 @@ def test_generated_scene_matches_the_in_memory_render(small_scene_dir, small_sce
     from data_modules.procedural.generator import generate_scene
 
     cfg = compose_config("generate", SMALL_SCENE)
-    fresh = generate_scene(cfg.scene, ClassSet.from_config(cfg.classes), 0, progress=False)
+    fresh = generate_scene(cfg.scene, ClassSet.from_config(cfg.classes), 0, False, cfg.sensor)
     np.testing.assert_array_equal(fresh.depth, small_scene.depth)  # exact float32 depth on disk
     np.testing.assert_array_equal(fresh.rgb, small_scene.rgb)
     np.testing.assert_array_equal(fresh.instance, small_scene.instance)

@@ -20,9 +20,9 @@ def _scene_cfg(extra: list[str] = ()):
 def test_same_seed_same_scene_other_seed_other_scene():
     cfg = _scene_cfg()
     classes = ClassSet.from_config(cfg.classes)
-    a = generate_scene(cfg.scene, classes, 7, progress=False)
-    b = generate_scene(cfg.scene, classes, 7, progress=False)
-    c = generate_scene(cfg.scene, classes, 8, progress=False)
+    a = generate_scene(cfg.scene, classes, 7, False, cfg.sensor)
+    b = generate_scene(cfg.scene, classes, 7, False, cfg.sensor)
+    c = generate_scene(cfg.scene, classes, 8, False, cfg.sensor)
     for key in ("rgb", "depth", "poses", "semantic", "instance"):
         np.testing.assert_array_equal(getattr(a, key), getattr(b, key))
     np.testing.assert_array_equal(a.points.xyz, b.points.xyz)
@@ -31,8 +31,8 @@ def test_same_seed_same_scene_other_seed_other_scene():
 
 def test_trajectory_settings_do_not_change_the_room():
     classes = ClassSet.from_config(_scene_cfg().classes)
-    a = generate_scene(_scene_cfg().scene, classes, 3, progress=False)
-    b = generate_scene(_scene_cfg(["scene.trajectory.target_jitter=0.3"]).scene, classes, 3, progress=False)
+    a = generate_scene(_scene_cfg().scene, classes, 3, False, _scene_cfg().sensor)
+    b = generate_scene(_scene_cfg(["scene.trajectory.target_jitter=0.3"]).scene, classes, 3, False, _scene_cfg().sensor)
     assert a.metadata["instance_classes"] == b.metadata["instance_classes"]
     assert not np.array_equal(a.poses, b.poses)
 
@@ -70,7 +70,7 @@ def test_default_room_has_several_instances_of_every_thing():
 def test_a_room_too_small_for_its_furniture_is_a_clear_error():
     cfg = _scene_cfg(["scene.room.size=[2.0,2.0,2.7]", "scene.placement.max_tries=20"])
     with pytest.raises(LayoutError, match="could not place .* enlarge scene.room.size"):
-        generate_scene(cfg.scene, ClassSet.from_config(cfg.classes), 0, progress=False)
+        generate_scene(cfg.scene, ClassSet.from_config(cfg.classes), 0, False, cfg.sensor)
 
 
 def test_every_view_sees_several_objects(small_scene):

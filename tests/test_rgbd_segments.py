@@ -10,7 +10,8 @@ import pytest
 from hydra.errors import InstantiationException
 from test_teachers import _teacher
 
-from pvlff.teachers.rgbd_segments import UnionFind, borders, surface_normals
+from data_modules.camera import surface_normals
+from pvlff.teachers.rgbd_segments import UnionFind, borders
 
 
 def test_borders_are_continuous_where_the_depth_goes_on_and_broken_at_a_jump():

@@ -11,6 +11,7 @@ from data_modules.point_fusion import fuse_labelled_frames
 from data_modules.procedural.descriptions import describe_room
 from data_modules.procedural.layout import build_room
 from data_modules.procedural.renderer import render_view
+from data_modules.procedural.sensor import exposure_drift, noisy_poses, sensor_rng, structured_light_depth
 from data_modules.procedural.trajectory import sample_trajectory
 from data_modules.readers.frames import every_kth_split
 from data_modules.scene import Scene
@@ -23,8 +24,9 @@ def scene_rngs(seed: int) -> tuple[np.random.Generator, np.random.Generator]:
     return np.random.default_rng(layout), np.random.default_rng(trajectory)
 
 
-def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
-    """Render the procedural scene described by `cfg` (the `scene` config group) for `seed`."""
+def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool, sensor) -> Scene:
+    """Render the procedural scene described by `cfg` (the `scene` config group) for `seed`, as
+    `sensor` (the `sensor` group) hands it over; the labels come from the exact renders."""
     layout_rng, trajectory_rng = scene_rngs(seed)
     room = build_room(cfg, classes, layout_rng)
     width, height = cfg.image.width, cfg.image.height
@@ -41,13 +43,21 @@ def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
     points = fuse_labelled_frames(
         stacked["depth"], stacked["rgb"], semantic, instance, K, PINHOLE, poses, cfg.points.voxel_size, part
     )
+    rng = sensor_rng(seed)
+    rgb, depth, handed = stacked["rgb"], stacked["depth"], poses
+    if sensor.depth is not None:
+        depth = np.stack([structured_light_depth(d, c, K, PINHOLE, sensor.depth, rng) for d, c in zip(depth, rgb)])
+    if sensor.exposure is not None:
+        rgb, _ = exposure_drift(rgb, sensor.exposure, rng)
+    if sensor.pose is not None:
+        handed = noisy_poses(poses, sensor.pose, rng)
     return Scene(
-        name=f"{cfg.name}-s{seed}",
+        name=f"{cfg.name}-s{seed}{sensor.suffix}",
         frame_ids=tuple(f"{i:06d}" for i in range(len(poses))),
-        rgb=stacked["rgb"],
-        depth=stacked["depth"],
+        rgb=rgb,
+        depth=depth,
         intrinsics=K,
-        poses=poses,
+        poses=handed,
         split=every_kth_split(len(poses), cfg.test_every),
         classes=classes,
         semantic=semantic,
@@ -59,4 +69,6 @@ def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool) -> Scene:
             "room_size": room.size.tolist(),
             **describe_room(room),
         },
+        true_poses=poses if sensor.pose is not None else None,
+        true_depth=stacked["depth"] if sensor.depth is not None else None,
     )

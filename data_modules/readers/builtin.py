@@ -15,6 +15,8 @@
                       (optional, with semantic/; metadata.objects and .parts describe them)
   points.ply          labelled surface points: x y z, red green blue, label, instance, and part
                       (the index in metadata.parts, -1 = none) where the scene has parts (optional)
+  truth/pose/<id>.txt   a simulated sensor's true poses, where it perturbed them (scoring only)
+  truth/depth/<id>.npy  a simulated sensor's exact depth, where it perturbed it (scoring only)
   contact_sheet.png   a picture of a few views with their labels
 ```
 scene.json is written last and the folder appears in one rename, so a folder with a scene.json
@@ -44,8 +46,9 @@ def write_scene(scene: Scene, directory: Path, settings: dict) -> None:
     """Write `scene` to `directory` atomically (replacing what was there)."""
     with atomic_directory(directory) as tmp:
         labels = ("semantic", "instance") if scene.semantic is not None else ()
-        for sub in ("rgb", "depth", "pose") + labels + (("part",) if scene.part is not None else ()):
-            (tmp / sub).mkdir()
+        truth = tuple(f"truth/{k}" for k, v in (("pose", scene.true_poses), ("depth", scene.true_depth)) if v is not None)
+        for sub in ("rgb", "depth", "pose") + labels + (("part",) if scene.part is not None else ()) + truth:
+            (tmp / sub).mkdir(parents=True)
         for i, fid in enumerate(scene.frame_ids):
             cv2.imwrite(str(tmp / "rgb" / f"{fid}.png"), cv2.cvtColor(scene.rgb[i], cv2.COLOR_RGB2BGR))
             np.save(tmp / "depth" / f"{fid}.npy", scene.depth[i].astype(np.float32))
@@ -58,6 +61,10 @@ def write_scene(scene: Scene, directory: Path, settings: dict) -> None:
                 cv2.imwrite(str(tmp / "instance" / f"{fid}.png"), scene.instance[i].astype(np.uint16))
             if scene.part is not None:
                 cv2.imwrite(str(tmp / "part" / f"{fid}.png"), (scene.part[i] + 1).astype(np.uint16))
+            if scene.true_poses is not None:
+                np.savetxt(tmp / "truth" / "pose" / f"{fid}.txt", scene.true_poses[i], fmt="%.10f")
+            if scene.true_depth is not None:
+                np.save(tmp / "truth" / "depth" / f"{fid}.npy", scene.true_depth[i].astype(np.float32))
         if scene.points is not None:
             write_labelled_points(tmp / "points.ply", scene.points)
         h, w = scene.image_size
@@ -189,8 +196,13 @@ def read_scene(path: Path) -> Scene:
     classes = ClassSet.from_config(manifest["classes"]) if manifest["classes"] is not None else None
     labelled = classes is not None and (directory / "semantic").is_dir()
     with_parts = labelled and (directory / "part").is_dir()
-    rgb, depth, poses, semantic, instance, part = [], [], [], [], [], []
+    true_poses, true_depth = (directory / "truth" / k for k in ("pose", "depth"))
+    rgb, depth, poses, semantic, instance, part, truth_p, truth_d = [], [], [], [], [], [], [], []
     for fid in frames:
+        if true_poses.is_dir():
+            truth_p.append(_pose(true_poses / f"{fid}.txt"))
+        if true_depth.is_dir():
+            truth_d.append(_depth(true_depth / f"{fid}.npy", (h, w)))
         rgb.append(_image(directory / "rgb" / f"{fid}.png", (h, w, 3), (np.uint8,)))
         depth.append(_depth(directory / "depth" / f"{fid}.npy", (h, w)))
         poses.append(_pose(directory / "pose" / f"{fid}.txt"))
@@ -225,6 +237,8 @@ def read_scene(path: Path) -> Scene:
             part=stack_consumed(part, np.int32) if with_parts else None,
             points=read_labelled_points(directory / manifest["points"], classes) if manifest["points"] else None,
             metadata=manifest.get("metadata", {}),
+            true_poses=np.stack(truth_p) if truth_p else None,
+            true_depth=stack_consumed(truth_d, np.float32) if truth_d else None,
         )
     except ValueError as e:
         raise SceneFormatError(f"{directory / MANIFEST}: {e}") from None

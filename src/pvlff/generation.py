@@ -32,6 +32,8 @@ def make_scene(cfg: DictConfig) -> Path:
     classes = ClassSet.from_config(cfg.classes)
     target = Path(cfg.scene_dir)
     settings = {"seed": int(cfg.seed), "scene": OmegaConf.to_container(cfg.scene, resolve=True)}
+    if any(cfg.sensor[k] is not None for k in ("depth", "pose", "exposure")):  # the exact sensor's rooms keep their settings
+        settings["sensor"] = OmegaConf.to_container(cfg.sensor, resolve=True)
     if (target / MANIFEST).is_file():
         same = read_manifest(target).get("settings") == settings
         if same and not cfg.overwrite:
@@ -46,7 +48,7 @@ def make_scene(cfg: DictConfig) -> Path:
         raise FileExistsError(f"{target}: exists and is not a built-in scene folder (no {MANIFEST}); not touching it")
 
     start = time.perf_counter()
-    scene = generate_scene(cfg.scene, classes, int(cfg.seed), progress=cfg.progress)
+    scene = generate_scene(cfg.scene, classes, int(cfg.seed), cfg.progress, cfg.sensor)
     write_scene(scene, target, settings)
     with atomic_file(target / "contact_sheet.png") as tmp:
         write_contact_sheet(scene, cfg.contact_sheet_views, tmp)
