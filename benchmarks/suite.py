@@ -5,7 +5,7 @@ table (per room, and mean ± sd over rooms and seeds), naming the split and the 
   once, before any of its rooms is scored; tests/test_suite.py checks each file is the rule's draw).
   dev_drawn holds dev rooms of the test rooms' distribution, so dev and test differ only in seeds.
 - `run --split dev|dev_drawn|test [--seeds 0 1 2] [--tag NAME] [--rooms ...] [--reevaluate] [--eval
-  pvlff-eval overrides, e.g. protocol=pvlff] [-- pvlff-train overrides]`: for every room,
+  pvlff-eval overrides, e.g. protocol=pvlff] [--sensor NAME] [-- pvlff-train overrides]`: for every room,
   generate it (skipped when up to date), then `pvlff-train experiment=builtin_cpu
   evaluate_after=true` into outputs/suite/<tag>/<room>/seed<k> (teacher caches computed on
   demand; a finished run is skipped, an interrupted one resumes: the suite can run in parts),
@@ -48,15 +48,21 @@ COLUMNS = {  # key in eval/metrics.json -> column title
 }
 
 
-def scene_overrides(room: dict) -> list[str]:
-    """pvlff-generate overrides of a suite room (its `scene` deltas as dotted keys, values as YAML)."""
+def scene_overrides(room: dict, sensor: str) -> list[str]:
+    """pvlff-generate overrides of a suite room (its `scene` deltas as dotted keys, values as YAML)
+    seen by `sensor` (conf/sensor/)."""
 
     def walk(prefix: str, value) -> list[str]:
         if isinstance(value, dict):
             return [o for k, v in value.items() for o in walk(f"{prefix}.{k}", v)]
         return [f"{prefix}={json.dumps(value)}"]
 
-    return [*walk("scene", room["scene"]), f"scene.name={room['name']}", f"seed={room['seed']}"]
+    return [*walk("scene", room["scene"]), f"scene.name={room['name']}", f"seed={room['seed']}", f"sensor={sensor}"]
+
+
+def scene_name(room: dict, sensor: str) -> str:
+    """The folder and name of a suite room as `sensor` hands it over (conf/sensor/*.yaml's suffix)."""
+    return f"{room['name']}-s{room['seed']}" + ("" if sensor == "exact" else f"-{sensor}")
 
 
 def draw_room(rule, base, name: str, seed: int, classes: ClassSet) -> dict:
@@ -111,13 +117,13 @@ def commit() -> str:
 
 
 def run_room(
-    room: dict, seed: int, folder: Path, overrides: list[str], eval_overrides: list[str], reevaluate: bool
-) -> dict:
-    """Generate a room and train + evaluate on it (with `eval_overrides` of pvlff-eval) into
-    `folder` (skipped when finished there, evaluated again with `reevaluate`)."""
-    generate = scene_overrides(room)
-    subprocess.run([BIN / "pvlff-generate", *generate, "progress=false"], check=True)
-    scene = f"{room['name']}-s{room['seed']}"
+    room: dict, seed: int, folder: Path, overrides: list[str], eval_overrides: list[str], reevaluate: bool,
+    sensor: str,
+) -> dict:  # fmt: skip
+    """Generate a room as `sensor` hands it over and train + evaluate on it (with `eval_overrides`
+    of pvlff-eval) into `folder` (skipped when finished there, evaluated again with `reevaluate`)."""
+    subprocess.run([BIN / "pvlff-generate", *scene_overrides(room, sensor), "progress=false"], check=True)
+    scene = scene_name(room, sensor)
     train = [
         "experiment=builtin_cpu",
         f"data.scene={scene}",
@@ -193,7 +199,7 @@ def scene_totals(rows: list[dict]) -> dict:
 
 def run_split(
     split: str, seeds: list[int], tag: str, overrides: list[str], eval_overrides: list[str], only: list[str],
-    reevaluate: bool,
+    reevaluate: bool, sensor: str,
 ) -> dict:  # fmt: skip
     """Every room of `split` (or those named in `only`, e.g. room-s0) at every seed, then the table."""
     rooms = OmegaConf.to_container(OmegaConf.load(SUITE / f"{split}.yaml"))["rooms"]
@@ -205,9 +211,9 @@ def run_split(
     rows = []
     for room in rooms:
         for seed in seeds:
-            scene = f"{room['name']}-s{room['seed']}"
+            scene = scene_name(room, sensor)
             folder = out / scene / f"seed{seed}"
-            metrics = run_room(room, seed, folder, overrides, eval_overrides, reevaluate)
+            metrics = run_room(room, seed, folder, overrides, eval_overrides, reevaluate, sensor)
             rows.append({"scene": scene, "seed": seed, "metrics": metrics, "commits": read_commits(folder)})
     text = table(rows, split, tag)
     print(text)
@@ -216,6 +222,7 @@ def run_split(
     figures = {
         "split": split,
         "tag": tag,
+        "sensor": sensor,
         "tabulated_at": commit(),
         "overrides": overrides,
         "eval_overrides": eval_overrides,
@@ -250,9 +257,10 @@ if __name__ == "__main__":
     run.add_argument("--rooms", nargs="+", default=[], help="only these rooms of the split (e.g. room-s0)")
     run.add_argument("--reevaluate", action="store_true", help="evaluate finished runs again (new pvlff-eval settings)")
     run.add_argument("--eval", nargs="*", default=[], help="pvlff-eval overrides (e.g. protocol=pvlff)")
+    run.add_argument("--sensor", default="exact", help="what the rooms' capture hands over (conf/sensor/, e.g. scannet_like)")
     run.add_argument("overrides", nargs="*", help="pvlff-train overrides (after --)")
     args = parser.parse_args()
     if args.command == "draw":
         print(f"wrote {write_split(args.split)}")
     else:
-        run_split(args.split, args.seeds, args.tag, args.overrides, args.eval, args.rooms, args.reevaluate)
+        run_split(args.split, args.seeds, args.tag, args.overrides, args.eval, args.rooms, args.reevaluate, args.sensor)

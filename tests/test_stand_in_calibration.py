@@ -23,7 +23,7 @@ def drawn_room(tmp_path_factory):
     room = next(r for r in rooms if r["seed"] == 202)
     with pytest.MonkeyPatch.context() as patch:  # the benchmarks import each other as top-level modules
         patch.syspath_prepend(str(Path(__file__).resolve().parents[1] / "benchmarks"))
-        overrides = importlib.import_module("suite").scene_overrides(room)
+        overrides = importlib.import_module("suite").scene_overrides(room, "exact")
     out = tmp_path_factory.mktemp("outputs")
     return read_scene(generate(compose_config("generate", [f"paths.output_root={out}", "progress=false", *overrides])))
 

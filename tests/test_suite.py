@@ -36,13 +36,13 @@ def test_the_drawn_splits_are_the_rules_draw_and_no_two_splits_share_a_room(suit
 
 def test_a_rooms_settings_reach_the_generators_config(suite):
     room = OmegaConf.to_container(OmegaConf.load(suite.SUITE / "test.yaml"))["rooms"][0]
-    cfg = compose_config("generate", suite.scene_overrides(room))
+    cfg = compose_config("generate", suite.scene_overrides(room, "exact"))
     assert cfg.seed == room["seed"] and cfg.scene_dir.endswith(f"{room['name']}-s{room['seed']}")
     assert list(cfg.scene.room.size) == room["scene"]["room"]["size"]
     assert dict(cfg.scene.counts) == room["scene"]["counts"]
     assert cfg.scene.render.ambient == room["scene"]["render"]["ambient"]
     assert [list(p) for p in cfg.scene.lighting.positions] == room["scene"]["lighting"]["positions"]
-    dev_room = compose_config("generate", suite.scene_overrides({"name": "room", "seed": 1, "scene": {}}))
+    dev_room = compose_config("generate", suite.scene_overrides({"name": "room", "seed": 1, "scene": {}}, "exact"))
     assert dev_room.scene == compose_config("generate", []).scene and dev_room.seed == 1
 
 
@@ -90,10 +90,10 @@ def test_the_evaluation_overrides_reach_both_the_first_evaluation_and_a_reevalua
 
     monkeypatch.setattr(suite.subprocess, "run", fake_run)
     room = {"name": "room", "seed": 1, "scene": {}}
-    suite.run_room(room, 0, tmp_path, ["trainer.max_steps=5"], ["protocol=pvlff"], reevaluate=False)
+    suite.run_room(room, 0, tmp_path, ["trainer.max_steps=5"], ["protocol=pvlff"], reevaluate=False, sensor="exact")
     train = next(c for c in calls if c[0].endswith("pvlff-train"))
     assert "eval_overrides=['panels=false','protocol=pvlff']" in train and "trainer.max_steps=5" in train
-    suite.run_room(room, 0, tmp_path, [], ["protocol=pvlff"], reevaluate=True)
+    suite.run_room(room, 0, tmp_path, [], ["protocol=pvlff"], reevaluate=True, sensor="exact")
     again = calls[-1]
     assert again[0].endswith("pvlff-eval") and again[-1] == "protocol=pvlff" and f"run_dir={tmp_path}" in again
 
@@ -101,4 +101,4 @@ def test_the_evaluation_overrides_reach_both_the_first_evaluation_and_a_reevalua
 def test_a_room_not_in_the_split_is_refused_before_anything_runs(suite, monkeypatch):
     monkeypatch.setattr(suite, "run_room", lambda *a, **k: pytest.fail("a room ran"))
     with pytest.raises(SystemExit, match=r"teacher/instance=rgbd.*not in conf/suite/dev.yaml.*after --"):
-        suite.run_split("dev", [0], "t", [], [], ["room-s0", "teacher/instance=rgbd"], reevaluate=False)
+        suite.run_split("dev", [0], "t", [], [], ["room-s0", "teacher/instance=rgbd"], reevaluate=False, sensor="exact")

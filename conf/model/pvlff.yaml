@@ -75,6 +75,21 @@ slow_center:
   weight: 0.5
   ema_decay: 0.95
   centre_momentum: 0.9  # running mean of each mask's EMA anchor features
+# per-frame corrections of what a capture hands over (src/pvlff/model/camera_refinement.py): for
+# poses from a tracker, as nerfstudio's camera optimizer; off for exact poses (the built-in rooms'
+# exact sensor, Replica, HyperSim)
+camera_opt:
+  mode: off  # off, so3xr3 or se3: each frame's pose becomes c2w @ exp(delta), delta in its camera's frame
+  lr: 1.0e-3
+  # a Gaussian prior on each correction, of about a tracker's error: (|t| / prior_cm)^2 + (|w| / prior_deg)^2
+  prior_weight: 1.0e-4
+  prior_cm: 2.0
+  prior_deg: 1.0
+# off or affine: a per-frame gain and offset of each colour channel (auto exposure and white
+# balance; nerfacto's appearance embedding, reduced to what a camera's colour pipeline changes)
+appearance:
+  mode: off
+  lr: 1.0e-3
 optimizer:
   _target_: torch.optim.Adam
   _partial_: true

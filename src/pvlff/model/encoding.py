@@ -52,6 +52,7 @@ class _GatherInterpolate(torch.autograd.Function):
         feats = table.index_select(0, idx.reshape(-1)).view(*idx.shape, table.shape[1])
         ctx.save_for_backward(idx, w)
         ctx.table_rows = table.shape[0]
+        ctx.saved_table = table.detach() if ctx.needs_input_grad[2] else None
         return torch.einsum("clpf,clp->lpf", feats, w)
 
     @staticmethod
@@ -62,7 +63,11 @@ class _GatherInterpolate(torch.autograd.Function):
         rows = idx.reshape(-1)
         # one weighted bincount per feature beats scatter_add_ and index_add_ on two cores (benchmarks/)
         columns = [torch.bincount(rows, weights=grad[:, f], minlength=ctx.table_rows) for f in range(grad.shape[1])]
-        return torch.stack(columns, dim=1), None, None
+        grad_w = None
+        if ctx.needs_input_grad[2]:  # the points move (camera refinement): d out / d w is the corner's row
+            table = ctx.saved_table
+            grad_w = torch.einsum("clpf,lpf->clp", table.index_select(0, rows).view(*idx.shape, -1), grad_out)
+        return torch.stack(columns, dim=1), None, grad_w
 
 
 class _CompiledGrid(torch.autograd.Function):
@@ -78,8 +83,11 @@ class _CompiledGrid(torch.autograd.Function):
     @staticmethod
     def backward(ctx, grad_out: torch.Tensor):
         (x,) = ctx.saved_tensors
-        grad = hash_grid_kernels().backward(grad_out, x, ctx.table_rows, *ctx.grid.kernel_layout())
-        return grad, None, None
+        grad = None
+        if ctx.needs_input_grad[0]:  # not while a frozen field aligns a camera
+            grad = hash_grid_kernels().backward(grad_out, x, ctx.table_rows, *ctx.grid.kernel_layout())
+        grad_x = ctx.grid.position_grad(grad_out, x) if ctx.needs_input_grad[1] else None
+        return grad, grad_x, None
 
 
 def _outer(a: torch.Tensor, b: torch.Tensor, c: torch.Tensor, op) -> torch.Tensor:
@@ -236,8 +244,27 @@ class HashGridEncoding(nn.Module):
         if x.is_cuda and self._tcnn is not None:
             return self._tcnn(x, self.table)
         if not x.is_cuda and self._compiled and self.table.dtype == torch.float32:
-            return _CompiledGrid.apply(self.table, x.detach().float().contiguous(), self)
+            return _CompiledGrid.apply(self.table, x.float().contiguous(), self)
         return self.reference(x)
+
+    def position_grad(self, grad_out: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
+        """[P, 3] the gradient at points x [P, 3] of a loss whose gradient at the output is
+        grad_out [P, L * F] (the points move where cameras are refined): through each corner's
+        trilinear weight, whose derivative along an axis swaps that axis' (1 - f, f) for (-1, 1)."""
+        idx, _ = self.indices_and_weights(x.detach())
+        g = grad_out.view(len(x), self.levels, -1).transpose(0, 1)  # [L, P, F]
+        dot = torch.einsum("clpf,lpf->clp", self.table.detach().index_select(0, idx.reshape(-1)).view(*idx.shape, -1), g)
+        scales = self._scales.to(x.dtype).view(-1, 1)
+        pos = x.detach().clamp(0.0, 1.0).t().unsqueeze(1) * scales + 0.5  # [3, L, P]
+        frac = pos - pos.floor()
+        terms = [torch.stack([1 - f, f]) for f in frac]
+        slope = torch.stack([-torch.ones_like(frac[0]), torch.ones_like(frac[0])])
+        grads = []
+        for axis in range(3):
+            parts = [slope if a == axis else terms[a] for a in range(3)]
+            grads.append((dot * _outer(*parts, torch.mul)).sum(0).mul(scales).sum(0))  # [P]
+        inside = (x >= 0) & (x <= 1)  # the clamp passes no gradient outside the cube
+        return torch.stack(grads, -1) * inside
 
     def reference(self, x: torch.Tensor) -> torch.Tensor:
         """The pure-torch path: [P, 3] -> [P, L * F], on any device."""

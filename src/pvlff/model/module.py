@@ -9,6 +9,7 @@ from hydra.utils import instantiate
 from lightning import LightningModule
 
 from pvlff.model.bounds import SceneCube
+from pvlff.model.camera_refinement import CameraCorrections, FrameColour
 from pvlff.model.field import build_field
 from pvlff.model.losses import (
     contrastive_loss,
@@ -20,10 +21,22 @@ from pvlff.model.losses import (
     slow_center_loss,
 )
 from pvlff.model.rendering import camera_rays, composite, midpoints, render_weights, stratified_bins
-from pvlff.model.settings import LossSettings, SamplingSettings, SlowCenterSettings, from_mapping
+from pvlff.model.settings import (
+    AppearanceSettings,
+    CameraOptSettings,
+    LossSettings,
+    SamplingSettings,
+    SlowCenterSettings,
+    from_mapping,
+)
 from pvlff.model.slow_center import EmaCopy, MaskCentres
 
 RENDERINGS = ("per_sample", "deferred")  # how a feature head meets the compositing
+# what checkpoints written before per-frame corrections trained: none
+UNCORRECTED = {
+    "camera_opt": {"mode": False, "lr": 0.0, "prior_weight": 0.0, "prior_cm": 1.0, "prior_deg": 1.0},
+    "appearance": {"mode": False, "lr": 0.0},
+}
 
 
 class PanopticFieldModule(LightningModule):
@@ -84,6 +97,12 @@ class PanopticFieldModule(LightningModule):
         losses = {"semantic_depth_power": 0.0, **model["losses"]}
         self.loss_cfg = from_mapping(LossSettings, losses, "model.losses")
         self.slow_cfg = from_mapping(SlowCenterSettings, model["slow_center"], "model.slow_center")
+        self.camera_cfg = from_mapping(CameraOptSettings, model.get("camera_opt", UNCORRECTED["camera_opt"]), "model.camera_opt")
+        self.appearance_cfg = from_mapping(
+            AppearanceSettings, model.get("appearance", UNCORRECTED["appearance"]), "model.appearance"
+        )
+        self.camera = CameraCorrections(num_frames, self.camera_cfg.mode)
+        self.appearance = FrameColour(num_frames, self.appearance_cfg.mode)
         self.semantic_rendering, self.background = model["semantic_rendering"], model["background"]
         self.feature_lr = model["feature_lr"]
         self.instance_density_gradient = model["instance_density_gradient"]
@@ -185,7 +204,14 @@ class PanopticFieldModule(LightningModule):
         return torch.addmm(self.code_mean, head, self.code_axes) if self.coded else head
 
     def rays_of(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
-        return camera_rays(self.intrinsics, self.ray_transform, self.poses[batch["frame"]], batch["uv"])
+        """Origins and directions [R, 3] of a batch's rays, through its frames' corrected cameras."""
+        frames = batch["frame"]
+        return camera_rays(self.intrinsics, self.ray_transform, self.camera.apply(self.poses[frames], frames), batch["uv"])
+
+    def corrected_poses(self) -> torch.Tensor:
+        """[num_frames, 4, 4] every frame's camera-to-world pose with its correction."""
+        frames = torch.arange(len(self.poses), device=self.poses.device)
+        return self.camera.apply(self.poses, frames).detach()
 
     @torch.no_grad()
     def render_image(
@@ -198,8 +224,10 @@ class PanopticFieldModule(LightningModule):
         uv = torch.stack([u, v], -1).reshape(-1, 2).to(self.poses)
         pieces = []
         for part in uv.split(chunk):
-            origins, dirs = self.rays_of({"frame": torch.full((len(part),), frame, device=uv.device), "uv": part})
+            frames = torch.full((len(part),), frame, device=uv.device)
+            origins, dirs = self.rays_of({"frame": frames, "uv": part})
             out = self.render_rays(origins, dirs, features)
+            out["rgb"] = self.appearance.apply(out["rgb"], frames)
             pieces.append({k: out[k] for k in ("rgb", "depth", "semantic", "instance") if k in out})
         return {k: torch.cat([p[k] for p in pieces]).reshape(h, w, -1).squeeze(-1).cpu() for k in pieces[0]}
 
@@ -232,6 +260,7 @@ class PanopticFieldModule(LightningModule):
             self.occupancy.update(self._density_at)
         origins, dirs = self.rays_of(batch)
         out = self.render_rays(origins, dirs)
+        out["rgb"] = self.appearance.apply(out["rgb"], batch["frame"])
         w = self.loss_cfg
         terms = {
             "rgb": rgb_loss(out["rgb"], batch["rgb"]),
@@ -243,6 +272,11 @@ class PanopticFieldModule(LightningModule):
         if "instance" in out:
             terms["contrastive"] = self._contrastive(out, batch)
         loss = sum(w.weights[k] * v for k, v in terms.items())
+        if self.camera.mode != "off":
+            c = self.camera_cfg
+            prior = self.camera.prior(batch["frame"], c.prior_cm / 100, np.radians(c.prior_deg))
+            loss = loss + c.prior_weight * prior
+            self.log("train/camera_shift_cm", self.camera.delta[:, :3].detach().norm(dim=-1).mean() * 100)
         for k, v in terms.items():
             self.log(f"train/loss_{k}", v, prog_bar=k == "rgb")
         self.log("train/loss", loss)
@@ -282,8 +316,13 @@ class PanopticFieldModule(LightningModule):
         return tuple(self.all_gather(t).flatten(0, 1) for t in tensors)
 
     def on_load_checkpoint(self, checkpoint: dict) -> None:
+        state = checkpoint["state_dict"]
         # checkpoints written before cameras had a ray transform all hold pinhole cameras
-        checkpoint["state_dict"].setdefault("ray_transform", torch.eye(3))
+        state.setdefault("ray_transform", torch.eye(3))
+        # and those written before per-frame corrections hold none (identity)
+        for key, like in (("camera.delta", self.camera.delta), ("appearance.log_gain", self.appearance.log_gain),
+                          ("appearance.offset", self.appearance.offset)):  # fmt: skip
+            state.setdefault(key, torch.zeros_like(like))
 
     def optimizer_step(self, *args, **kwargs) -> None:
         super().optimizer_step(*args, **kwargs)
@@ -308,6 +347,9 @@ class PanopticFieldModule(LightningModule):
             }
             for (table, feature), params in groups.items()
         ]
+        for part, cfg in ((self.camera, self.camera_cfg), (self.appearance, self.appearance_cfg)):
+            if part.mode != "off":  # per-frame corrections at their own rate, with no decay
+                param_groups.append({"params": list(part.parameters()), "lr": cfg.lr, "weight_decay": 0.0})
         optimizer = instantiate(self.hparams.model["optimizer"])(param_groups)  # partials: conf/model/pvlff.yaml
         scheduler = instantiate(self.hparams.model["scheduler"])(optimizer)
         return {

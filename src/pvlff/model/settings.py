@@ -55,3 +55,18 @@ class SlowCenterSettings:
     weight: float  # inside the contrastive term
     ema_decay: float
     centre_momentum: float  # running mean of each mask's EMA anchor features
+
+
+@dataclass(frozen=True)
+class CameraOptSettings:
+    mode: str | bool  # off (YAML: false), so3xr3 or se3 (pvlff.model.camera_refinement)
+    lr: float  # the corrections' learning rate
+    prior_weight: float  # of the corrections' Gaussian prior in the loss
+    prior_cm: float  # its scale in position
+    prior_deg: float  # and in orientation
+
+
+@dataclass(frozen=True)
+class AppearanceSettings:
+    mode: str | bool  # off (YAML: false) or affine: a per-frame gain and offset of each channel
+    lr: float
