@@ -14,6 +14,7 @@ to the optical axis, have others. T does not change when the image is resized (o
 from __future__ import annotations
 
 import numpy as np
+from scipy.ndimage import distance_transform_edt
 
 
 def intrinsics_from_fov(width: int, height: int, hfov_deg: float) -> np.ndarray:
@@ -123,3 +124,13 @@ def surface_normals(points: np.ndarray, valid: np.ndarray, camera: np.ndarray) -
     away = ((points - camera) * n).sum(-1) > 0
     n[away] *= -1
     return n
+
+
+def fill_holes(depth: np.ndarray) -> np.ndarray:
+    """[H, W] depth with every invalid pixel (0) given the nearest measured depth: what a stand-in
+    that reads a surface at every pixel takes from a sensor's holed map (as is without a measure)."""
+    valid = depth > 0
+    if valid.all() or not valid.any():
+        return depth
+    rows, cols = distance_transform_edt(~valid, return_distances=False, return_indices=True)
+    return depth[rows, cols]

@@ -26,7 +26,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.special import ndtri
 
-from data_modules.camera import backproject
+from data_modules.camera import backproject, fill_holes
 from data_modules.scene import Frame, Scene
 from pvlff.teachers.base import TextAlignedTeacher
 from pvlff.teachers.realistic_lseg import mean_colours
@@ -135,7 +135,8 @@ class DescribedLSeg(TextAlignedTeacher):
         content = content + self.appearance_weight * scale * (closeness @ self._obj_emb)
 
         pose = scene.poses[frame.index]
-        points = _cell_mean(backproject(frame.depth, scene.intrinsics, scene.ray_transform, pose), size)
+        # the surface a cell shows, where a sensor's depth has holes from the nearest measure
+        points = _cell_mean(backproject(fill_holes(frame.depth), scene.intrinsics, scene.ray_transform, pose), size)
         wrong = self._error_field(points, frame.index) < self._threshold(clarity[..., 0])
         confuser = self._confusers(content, dist, points)  # [h, w] an object index
         lean = self.error_weight * scale * self._obj_emb[confuser]

@@ -18,12 +18,14 @@ SAM repeats itself on a similar image. No class or instance id is read.
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
 import numpy as np
 from scipy import ndimage
 from skimage.segmentation import felzenszwalb
 
+from data_modules.camera import fill_holes
 from data_modules.scene import Frame, Scene
 from pvlff.teachers.base import InstanceTeacher, filter_masks
 from pvlff.teachers.realistic_lseg import mean_colours
@@ -101,6 +103,9 @@ class ImageSam(InstanceTeacher):
         if self._scene is None:
             raise RuntimeError("ImageSam.prepare(scene) must be called before the first frame")
         camera = self._scene.poses[frame.index][:3, 3]
+        # SAM reads no depth: the stand-in's depth channel stands for the edges the image shows, so
+        # a sensor's holes take the nearest measure instead of cutting superpixels of their own
+        frame = dataclasses.replace(frame, depth=fill_holes(frame.depth))
         segments = self.superpixels(frame, self.segment_scale)
         fine = self.superpixels(frame, self.subpart_scale)
         view = _Superpixels(segments, frame)
