@@ -153,7 +153,7 @@ from data_modules.teacher_cache import scene_fingerprint
 from pvlff.config import config_dir
 with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
     cfg = compose(config_name="train", overrides=[f"paths.output_root={sys.argv[1]}", f"data.scene={sys.argv[2]}"])
-scene = open_scene(cfg.data.reader, cfg.data.frames)
+scene = open_scene(cfg.data.reader, cfg.data.frames, cfg.data.screening)
 scene_fingerprint(scene)
 """
 

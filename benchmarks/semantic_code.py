@@ -36,7 +36,7 @@ def opened_entry(scene_name: str, teacher: str):
     """The scene, its VL teacher and that teacher's features entry (computed if missing)."""
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose("precompute", [f"data.scene={scene_name}", f"teacher/vl={teacher}", "progress=false"])
-    scene = open_scene(cfg.data.reader, cfg.data.frames)
+    scene = open_scene(cfg.data.reader, cfg.data.frames, cfg.data.screening)
     path = run_teacher("features", cfg.teacher.vl, scene, scene_fingerprint(scene), Path(cfg.cache_root), False, 4)
     return scene, instantiate(cfg.teacher.vl), FeatureCache(path), cfg
 

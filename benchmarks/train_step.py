@@ -46,7 +46,7 @@ def step_builder(overrides: list[str]):
     module after its warm-up, its ray sampler and one whole training step (a closure over `rng`)."""
     with initialize_config_dir(config_dir=str(config_dir()), version_base="1.3"):
         cfg = compose(config_name="train", overrides=["experiment=builtin_cpu", *overrides])
-    scene = open_scene(cfg.data.reader, cfg.data.frames)
+    scene = open_scene(cfg.data.reader, cfg.data.frames, cfg.data.screening)
     fp = scene_fingerprint(scene)
     features, masks = open_teachers(cfg, scene, fp)
 

@@ -33,25 +33,34 @@ from omegaconf import DictConfig, OmegaConf
 from data_modules.atomic import atomic_directory
 from data_modules.classes import ClassSet
 from data_modules.readers.frames import read_json
+from data_modules.readers.screening import Screening, screen_frames
 from data_modules.scene import LabelledPoints, Scene, SceneFormatError
 from data_modules.teacher_cache import entry_lock
 
 log = logging.getLogger(__name__)
 
 MANIFEST = "scene.json"
-ARRAYS = ("rgb", "depth", "poses", "semantic", "instance", "part", "sparse_points")
+ARRAYS = ("rgb", "depth", "poses", "semantic", "instance", "part", "sparse_points", "true_poses", "true_depth")
 POINT_ARRAYS = ("xyz", "rgb", "semantic", "instance", "part")
 
 
-def open_scene(reader: DictConfig, store: DictConfig | None) -> Scene:
-    """The Scene of `reader` (a reader's config with its `_target_`); with `store` ({store_dir,
-    min_mb}; null: always in memory) a room of at least min_mb is read memory-mapped from its store."""
-    if store is None:
-        return instantiate(reader)
-    settings = OmegaConf.to_container(reader, resolve=True)
-    folder = Path(store.store_dir) / f"{_source_name(settings)}-{_key(settings)}"
-    if not (folder / MANIFEST).is_file():
+def open_scene(reader: DictConfig, store: DictConfig | None, screening: DictConfig | None) -> Scene:
+    """The Scene of `reader` (a reader's config with its `_target_`), its faulty frames screened
+    (`screening`, data_modules.readers.screening; null: as read); with `store` ({store_dir,
+    min_mb}; null: always in memory) a room of at least min_mb is read memory-mapped from its store
+    (screened before it is stored)."""
+
+    def read() -> Scene:
         scene = instantiate(reader)
+        return scene if screening is None else screen_frames(scene, Screening(**screening))
+
+    if store is None:
+        return read()
+    settings = OmegaConf.to_container(reader, resolve=True)
+    screened = OmegaConf.to_container(screening) if screening is not None else None
+    folder = Path(store.store_dir) / f"{_source_name(settings)}-{_key(settings, screened)}"
+    if not (folder / MANIFEST).is_file():
+        scene = read()
         size_mb = _decoded_bytes(scene) / 2**20
         if size_mb < store.min_mb:
             return scene
@@ -68,8 +77,9 @@ def _source_name(settings: dict) -> str:
     return Path(path).name if path else settings["_target_"].rsplit(".", 1)[-1]
 
 
-def _key(settings: dict) -> str:
-    """sha1 of the settings and of (name, size, mtime) of every file under the paths they name."""
+def _key(settings: dict, screening: dict | None) -> str:
+    """sha1 of the settings, the screening's and (name, size, mtime) of every file under the paths
+    the settings name."""
     files = []
     for value in settings.values():
         if isinstance(value, str) and os.path.exists(value):
@@ -78,7 +88,8 @@ def _key(settings: dict) -> str:
                 if f.is_file():
                     stat = f.stat()
                     files.append([str(f), stat.st_size, stat.st_mtime_ns])
-    blob = json.dumps({"settings": settings, "files": files}, sort_keys=True, default=str).encode()
+    blob = {"settings": settings, "files": files} | ({"screening": screening} if screening is not None else {})
+    blob = json.dumps(blob, sort_keys=True, default=str).encode()
     return hashlib.sha1(blob).hexdigest()[:12]
 
 
@@ -141,4 +152,6 @@ def read_store(folder: Path) -> Scene:
         points=points,
         sparse_points=array("sparse_points"),
         metadata=manifest["metadata"],
+        true_poses=array("true_poses"),
+        true_depth=array("true_depth"),
     )

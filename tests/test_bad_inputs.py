@@ -108,10 +108,6 @@ SCENE_FILES = {  # case: (how the scene folder is broken, what the error says)
         lambda s: _depth(s, "000002", lambda d: d[:10, :10]),
         r"depth/000002\.npy: expected .*\(36, 48\)",
     ),
-    "depth with NaN": (
-        lambda s: _depth(s, "000004", lambda d: _nan_at(d).astype(np.float32)),
-        r"000004\.npy: depth must be finite",
-    ),
     "a truncated depth file": (
         lambda s: _bytes(s / "depth" / "000005.npy", lambda b: b[:100]),
         r"depth/000005\.npy: ",

@@ -36,7 +36,7 @@ def _stores(tmp_path):
 
 def test_a_large_room_is_stored_once_and_read_memory_mapped(scene_copy, tmp_path, monkeypatch):
     direct = read_scene(scene_copy)
-    first = open_scene(_reader(scene_copy), _store(tmp_path, 0))
+    first = open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
     assert len(_stores(tmp_path)) == 1
     for name in ("rgb", "depth", "poses", "semantic", "instance"):
         assert isinstance(getattr(first, name), np.memmap) == (name != "poses"), name  # poses: small, in memory
@@ -54,24 +54,24 @@ def test_a_large_room_is_stored_once_and_read_memory_mapped(scene_copy, tmp_path
     assert scene_fingerprint(first) == scene_fingerprint(direct)  # the teacher caches stay valid
 
     monkeypatch.setattr(frame_store, "instantiate", lambda cfg: pytest.fail("the stored room was decoded again"))
-    again = open_scene(_reader(scene_copy), _store(tmp_path, 0))
+    again = open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
     np.testing.assert_array_equal(again.rgb, direct.rgb)
 
 
 def test_a_small_room_is_read_into_memory_and_stores_nothing(scene_copy, tmp_path):
-    scene = open_scene(_reader(scene_copy), _store(tmp_path, 1024))
+    scene = open_scene(_reader(scene_copy), _store(tmp_path, 1024), None)
     assert not isinstance(scene.rgb, np.memmap)
     assert not (tmp_path / "frames").exists()
-    assert not isinstance(open_scene(_reader(scene_copy), None).rgb, np.memmap)
+    assert not isinstance(open_scene(_reader(scene_copy), None, None).rgb, np.memmap)
 
 
 def test_an_edited_frame_gets_a_new_store(scene_copy, tmp_path):
-    open_scene(_reader(scene_copy), _store(tmp_path, 0))
+    open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
     frame = next((scene_copy / "rgb").glob("*.png"))
     img = cv2.imread(str(frame))
     img[:4, :4] = 255 - img[:4, :4]
     cv2.imwrite(str(frame), img)
-    edited = open_scene(_reader(scene_copy), _store(tmp_path, 0))
+    edited = open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
     assert len(_stores(tmp_path)) == 2
     index = edited.frame_ids.index(frame.stem)
     np.testing.assert_array_equal(edited.rgb[index], read_scene(scene_copy).rgb[index])
@@ -89,19 +89,19 @@ def test_a_write_that_fails_leaves_no_store_and_the_next_read_makes_it(scene_cop
 
     monkeypatch.setattr(frame_store.np, "save", save_then_die)
     with pytest.raises(KeyboardInterrupt):
-        open_scene(_reader(scene_copy), _store(tmp_path, 0))
+        open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
     assert _stores(tmp_path) == [] and saved
     monkeypatch.undo()
-    scene = open_scene(_reader(scene_copy), _store(tmp_path, 0))
+    scene = open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
     assert isinstance(scene.rgb, np.memmap) and len(_stores(tmp_path)) == 1
 
 
 def test_a_broken_store_array_is_named(scene_copy, tmp_path):
-    open_scene(_reader(scene_copy), _store(tmp_path, 0))
+    open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
     (broken,) = _stores(tmp_path)
     (broken / "depth.npy").write_bytes(b"not an array")
     with pytest.raises(SceneFormatError, match=r"depth\.npy: not a \.npy array"):
-        open_scene(_reader(scene_copy), _store(tmp_path, 0))
+        open_scene(_reader(scene_copy), _store(tmp_path, 0), None)
 
 
 def test_training_on_a_memory_mapped_room_gives_the_same_weights(small_scene_dir, cache_root, tmp_path):

@@ -6,3 +6,11 @@ checkpoint: last.ckpt  # in <run_dir>/checkpoints, or an absolute path (unused w
 views: test  # the views rendered and clustered: test (held out, the default) or train (the views the published code evaluated)
 chunk: 2048  # rays (or points) per forward pass; 2048 rays render a view faster than 4096 on 2 cores, with the same output (benchmarks/RESULTS.md)
 seed: 0  # of the pixels the instance clusters are fitted on
+# held-out cameras refined on their own images (RGB only, the field frozen) before their views are
+# rendered (src/pvlff/inference/camera_alignment.py): their poses are as far off as the training ones
+align_cameras:
+  enabled: auto  # auto: where the run refined its training cameras (model.camera_opt); true; false
+  steps: 100  # per view
+  rays: 1024  # per step
+  lr: 2.0e-3
+  final_lr_share: 0.1  # the rate decays to this share of lr over the steps

@@ -7,7 +7,7 @@
                       frames [ids], split {train, test}, classes, instances {id: class},
                       points (file name or null), settings (what generated it)
   rgb/<id>.png        uint8 RGB
-  depth/<id>.npy      float32 [H, W], planar z-depth in metres, 0 = invalid
+  depth/<id>.npy      float32 [H, W], planar z-depth in metres, 0 = invalid (NaN too, as a sensor gives it)
   pose/<id>.txt       4x4 camera-to-world, OpenCV axes, metres
   semantic/<id>.png   uint8 or uint16 class ids (optional, with instance/)
   instance/<id>.png   uint16 scene-consistent instance ids, 0 = none
@@ -132,9 +132,7 @@ def _depth(path: Path, shape: tuple[int, int]) -> np.ndarray:
         raise SceneFormatError(
             f"{path}: expected float32 metres of shape {shape}, got {depth.dtype} of shape {depth.shape}"
         )
-    if not np.isfinite(depth).all() or (depth < 0).any():
-        raise SceneFormatError(f"{path}: depth must be finite and >= 0 (0 = invalid)")
-    return depth
+    return depth  # NaN, infinite or negative depth is screened as the room opens (readers.screening)
 
 
 def _parts(path: Path, shape: tuple[int, int], count: int) -> np.ndarray:

@@ -37,7 +37,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from data_modules.atomic import atomic_directory
+from data_modules.atomic import atomic_directory, atomic_file
 from data_modules.camera import PINHOLE
 from data_modules.classes import ClassSet
 from data_modules.ply import PlyError, read_ply_vertices
@@ -346,3 +346,23 @@ def write_nerfstudio(scene: Scene, directory: Path) -> Path:
         }
         (tmp / TRANSFORMS).write_text(json.dumps(meta, indent=1))
     return Path(directory) / TRANSFORMS
+
+
+def write_refined_transforms(path: str, scene: Scene, poses: np.ndarray, target: Path) -> Path:
+    """A copy of the capture's transforms.json at `path` (a folder or the file) whose frames read
+    in the Scene hold the camera-to-world poses [N, 4, 4] (pvlff's convention, metres) instead,
+    in nerfstudio's axes and the capture's own unit; written atomically to `target`."""
+    source = Path(path)
+    source = source if source.suffix == ".json" else source / TRANSFORMS
+    meta = read_json(source, f"a nerfstudio capture has a {TRANSFORMS}")
+    unit = scene.metadata.get("metres_per_unit") or 1.0
+    index = {fid: i for i, fid in enumerate(scene.frame_ids)}
+    for frame in meta["frames"]:
+        i = index.get(Path(frame["file_path"]).stem)
+        if i is not None:  # frames a stride skipped keep their own
+            pose = poses[i] @ GL_TO_CV
+            pose[:3, 3] /= unit
+            frame["transform_matrix"] = pose.tolist()
+    with atomic_file(target) as tmp:
+        tmp.write_text(json.dumps(meta, indent=1))
+    return target

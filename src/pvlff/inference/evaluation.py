@@ -18,7 +18,9 @@ from data_modules.atomic import atomic_file
 from data_modules.classes import ClassSet
 from data_modules.label_colors import class_colors, instance_colors
 from data_modules.ply import write_ply
+from data_modules.readers.nerfstudio import write_refined_transforms
 from data_modules.scene import Scene
+from pvlff.inference.camera_alignment import align_if_due, camera_report
 from pvlff.inference.clustering import ClusterSettings, InstanceClusters, clusters_file, run_clusters
 from pvlff.inference.panoptic import Denoising, PanopticPrediction, fuse, predict_labels
 from pvlff.inference.prompts import Prompts, leave_out_unscored, prompt_set
@@ -141,6 +143,7 @@ def evaluate(cfg: DictConfig) -> dict:
         raise ValueError(f"views must be one of {sorted(scene.split)}, got {cfg.views!r}")
     frames = scene.split[cfg.views]
     check_views_in_bounds(module, scene, frames)
+    alignment = align_if_due(cfg, module, scene, frames)
     prompts = semantic_prompts(cfg, train_cfg, scene)
     views = render_views(module, scene, frames, prompts, cfg.chunk)
     check_finite(views, caches["checkpoint"])
@@ -156,6 +159,10 @@ def evaluate(cfg: DictConfig) -> dict:
 
     metrics = score(pred, *gt, scene.classes, **scoring)
     metrics["reconstruction"] = reconstruction_scores(scene, frames, views)
+    metrics["cameras"] = camera_report(module, scene, frames, alignment is not None)
+    if alignment is not None:
+        metrics["cameras"] |= {k: float(np.median(v)) for k, v in alignment.items()}
+    write_cameras(out_dir, train_cfg, scene, module, frames)
     if cfg.points and scene.points is not None:
         metrics["points"] = score_points(cfg, module, scene, prompts, clusters, out_dir)
     teacher_labels = partial(labels, cfg, prompts, classes=scene.classes)
@@ -196,6 +203,31 @@ def evaluate(cfg: DictConfig) -> dict:
         tmp.write_text(json.dumps(metrics, indent=1))
     log.info("metrics of %s (%d %s views) in %s", scene.name, len(frames), cfg.views, out_dir / "metrics.md")
     return metrics
+
+
+def write_cameras(out_dir: Path, train_cfg: DictConfig, scene: Scene, module: PanopticFieldModule, scored) -> None:
+    """cameras.json: per frame its pose as handed over and as the field used it (refined, or aligned
+    where held out and scored), camera-to-world in OpenCV axes; for a run that refined its cameras,
+    the used poses in the capture's own format too: transforms.json for a nerfstudio capture, else
+    poses/<id>.txt (4x4 text, the built-in and ScanNet layout)."""
+    used = module.corrected_poses().double().cpu().numpy()
+    scored = set(np.asarray(scored).tolist())
+    record = {
+        fid: {"handed": scene.poses[i].tolist(), "used": used[i].tolist(), "scored": i in scored}
+        for i, fid in enumerate(scene.frame_ids)
+    }
+    with atomic_file(out_dir / "cameras.json") as tmp:
+        tmp.write_text(json.dumps(record))
+    if module.camera.mode == "off":
+        return
+    reader = train_cfg.data.reader
+    if reader._target_.endswith("read_nerfstudio"):
+        write_refined_transforms(reader.path, scene, used, out_dir / "transforms.json")
+        return
+    (out_dir / "poses").mkdir(exist_ok=True)
+    for i, fid in enumerate(scene.frame_ids):
+        with atomic_file(out_dir / "poses" / f"{fid}.txt") as tmp:
+            np.savetxt(tmp, used[i], fmt="%.10f")
 
 
 def score_points(cfg, module, scene: Scene, prompts: Prompts | None, clusters, out_dir: Path) -> dict:

@@ -22,6 +22,7 @@ from data_modules.ply import write_ply
 from data_modules.point_fusion import fuse_labelled_frames
 from data_modules.scene import Scene
 from pvlff.inference.clustering import InstanceClusters, clusters_file
+from pvlff.inference.camera_alignment import align_if_due
 from pvlff.inference.evaluation import clusters_of, render_views
 from pvlff.inference.prompts import prompt_set
 from pvlff.inference.relevancy import (
@@ -253,6 +254,7 @@ def query(cfg: DictConfig) -> dict:
     class_set = scene.classes or ClassSet.from_config(train_cfg.classes)  # a capture without labels: the run's set
     rule = phrase_rule(cfg.relevancy, teacher, class_set, at_points["semantic"])  # the points' scale, for views too
     answers = {}
+    aligned: set[int] = set()  # held-out cameras aligned so far (pvlff.inference.camera_alignment)
     for word, q in zip(words, queries, strict=True):
         variants = embed_variants(teacher, cfg.relevancy, word)
         rel, threshold = rule(at_points["semantic"], q, variants)
@@ -262,10 +264,11 @@ def query(cfg: DictConfig) -> dict:
         folder = out_dir / slug(word)
         folder.mkdir(parents=True, exist_ok=True)
         write_ply(folder / "points.ply", point_vertices(xyz[relevant], rgb[relevant], rel[relevant]))
-        views = [
-            rendered_view(module, scene, clusters, f, cfg.chunk, rendered)
-            for f in picture_frames(cfg, scene, xyz[relevant])
-        ]
+        pictured = picture_frames(cfg, scene, xyz[relevant])
+        held_out = sorted(set(pictured) & set(scene.split["test"].tolist()) - aligned)
+        if held_out and align_if_due(cfg, module, scene, np.array(held_out)) is not None:  # as pvlff-eval scores them
+            aligned.update(held_out)
+        views = [rendered_view(module, scene, clusters, f, cfg.chunk, rendered) for f in pictured]
         if views:  # pictures.count 0: none
             rels = [rule(v["semantic"], q, variants)[0] for v in views]
             phrase_picture(folder / "relevancy.png", word, views, rels, match, threshold)

@@ -38,7 +38,8 @@ def load_field(run: Path, checkpoint: str) -> tuple[DictConfig, Scene, PanopticF
     ckpt_path = Path(checkpoint) if Path(checkpoint).is_absolute() else run / "checkpoints" / checkpoint
     if not ckpt_path.is_file():
         raise FileNotFoundError(f"{ckpt_path}: no such checkpoint")
-    scene: Scene = open_scene(train_cfg.data.reader, train_cfg.data.get("frames"))  # null in runs older than the store
+    # frames and screening: null in runs older than the store and the screening
+    scene: Scene = open_scene(train_cfg.data.reader, train_cfg.data.get("frames"), train_cfg.data.get("screening"))
     fingerprint = scene_fingerprint(scene)
     try:
         # tensors and plain values only: a checkpoint from elsewhere cannot run code when loaded

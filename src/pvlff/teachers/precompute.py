@@ -131,7 +131,7 @@ def _unpacked(kind: str, stored: np.ndarray, scene: Scene) -> np.ndarray:
 def precompute(cfg: DictConfig) -> dict[str, Path]:
     """Run every configured teacher (`teacher.vl`, `teacher.instance`) over the scene of
     `cfg.data`; returns the cache entry of each."""
-    scene = open_scene(cfg.data.reader, cfg.data.frames)
+    scene = open_scene(cfg.data.reader, cfg.data.frames, cfg.data.screening)
     fingerprint = scene_fingerprint(scene)
     entries = {}
     for role, kind in ROLES.items():

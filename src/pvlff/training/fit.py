@@ -102,7 +102,7 @@ def train(cfg: DictConfig) -> dict:
     root = Path(cfg.trainer.default_root_dir)
     evaluation_cfg = eval_config(root, list(cfg.eval_overrides)) if cfg.evaluate_after else None
     L.seed_everything(cfg.seed, workers=True)
-    scene: Scene = open_scene(cfg.data.reader, cfg.data.frames)
+    scene: Scene = open_scene(cfg.data.reader, cfg.data.frames, cfg.data.screening)
     if not scene.depth.any():
         log.warning("scene %s has no depth: the depth loss is off, the geometry comes from colour alone", scene.name)
     fingerprint = scene_fingerprint(scene)
