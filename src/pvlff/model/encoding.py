@@ -78,6 +78,7 @@ class _CompiledGrid(torch.autograd.Function):
     def forward(ctx, table: torch.Tensor, x: torch.Tensor, grid: HashGridEncoding) -> torch.Tensor:
         ctx.save_for_backward(x)
         ctx.grid, ctx.table_rows = grid, table.shape[0]
+        ctx.table = table.detach() if ctx.needs_input_grad[1] else None
         return hash_grid_kernels().forward(x, table, *grid.kernel_layout())
 
     @staticmethod
@@ -86,7 +87,9 @@ class _CompiledGrid(torch.autograd.Function):
         grad = None
         if ctx.needs_input_grad[0]:  # not while a frozen field aligns a camera
             grad = hash_grid_kernels().backward(grad_out, x, ctx.table_rows, *ctx.grid.kernel_layout())
-        grad_x = ctx.grid.position_grad(grad_out, x) if ctx.needs_input_grad[1] else None
+        grad_x = None
+        if ctx.needs_input_grad[1]:  # the points move (camera refinement)
+            grad_x = hash_grid_kernels().point_backward(grad_out, x, ctx.table, *ctx.grid.kernel_layout())
         return grad, grad_x, None
 
 
@@ -246,25 +249,6 @@ class HashGridEncoding(nn.Module):
         if not x.is_cuda and self._compiled and self.table.dtype == torch.float32:
             return _CompiledGrid.apply(self.table, x.float().contiguous(), self)
         return self.reference(x)
-
-    def position_grad(self, grad_out: torch.Tensor, x: torch.Tensor) -> torch.Tensor:
-        """[P, 3] the gradient at points x [P, 3] of a loss whose gradient at the output is
-        grad_out [P, L * F] (the points move where cameras are refined): through each corner's
-        trilinear weight, whose derivative along an axis swaps that axis' (1 - f, f) for (-1, 1)."""
-        idx, _ = self.indices_and_weights(x.detach())
-        g = grad_out.view(len(x), self.levels, -1).transpose(0, 1)  # [L, P, F]
-        dot = torch.einsum("clpf,lpf->clp", self.table.detach().index_select(0, idx.reshape(-1)).view(*idx.shape, -1), g)
-        scales = self._scales.to(x.dtype).view(-1, 1)
-        pos = x.detach().clamp(0.0, 1.0).t().unsqueeze(1) * scales + 0.5  # [3, L, P]
-        frac = pos - pos.floor()
-        terms = [torch.stack([1 - f, f]) for f in frac]
-        slope = torch.stack([-torch.ones_like(frac[0]), torch.ones_like(frac[0])])
-        grads = []
-        for axis in range(3):
-            parts = [slope if a == axis else terms[a] for a in range(3)]
-            grads.append((dot * _outer(*parts, torch.mul)).sum(0).mul(scales).sum(0))  # [P]
-        inside = (x >= 0) & (x <= 1)  # the clamp passes no gradient outside the cube
-        return torch.stack(grads, -1) * inside
 
     def reference(self, x: torch.Tensor) -> torch.Tensor:
         """The pure-torch path: [P, 3] -> [P, L * F], on any device."""

@@ -161,7 +161,9 @@ class PanopticFieldModule(LightningModule):
         weights = weights.gather(1, keep)
         points = points.gather(1, keep[..., None].expand(r, k, 3))
         geo = geo.view(r, s, -1).gather(1, keep[..., None].expand(r, k, geo.shape[-1]))
-        out = self.field.features(points.reshape(-1, 3), geo.reshape(r * k, -1))
+        # where cameras are refined, their poses learn through the reconstruction branch (colour and
+        # depth, and F_G), not through HHE_2's lookups: the step skips that grid's point gradient
+        out = self.field.features(points.reshape(-1, 3).detach(), geo.reshape(r * k, -1))
         result.update(weights=weights, points=points)
         if "semantic_in" in out:
             sem_in = out["semantic_in"].view(r, k, -1)

@@ -143,6 +143,45 @@ void backward_levels(const Grid& g, const float* x, const float* go, float* gt, 
   }
 }
 
+// Gradients at points [begin, end) of a loss whose gradient at the features is go [P, L * F]:
+// through each corner's trilinear weight, whose derivative along an axis swaps that axis' term
+// (1 - f, f) for (-1, 1), times the level's scale; none outside the unit cube (the clamp).
+template <int F>
+void point_grad_chunk(const Grid& g, const float* x, const float* t, const float* go, float* gx, int64_t f,
+                      int64_t begin, int64_t end) {
+  const int64_t nf = F > 0 ? F : f;
+  int64_t rows[8];
+  float w[8];
+  for (int64_t p = begin; p < end; ++p) {
+    const float* xp = x + 3 * p;
+    float acc[3] = {0.0f, 0.0f, 0.0f};
+    for (int64_t l = 0; l < g.levels; ++l) {
+      corners(g, xp, l, rows, w);
+      const float scale = g.scales[l];
+      float frac[3];
+      for (int a = 0; a < 3; ++a) {
+        const float v = std::fmin(std::fmax(xp[a], 0.0f), 1.0f) * scale + 0.5f;
+        frac[a] = v - std::floor(v);
+      }
+      const float* gp = go + (p * g.levels + l) * nf;
+      for (int c = 0; c < 8; ++c) {
+        const float* src = t + rows[c] * nf;
+        float dot = 0.0f;
+        for (int64_t q = 0; q < nf; ++q) dot += gp[q] * src[q];
+        const int i = c & 1, j = (c >> 1) & 1, k = (c >> 2) & 1;
+        const float wx = i ? frac[0] : 1.0f - frac[0];
+        const float wy = j ? frac[1] : 1.0f - frac[1];
+        const float wz = k ? frac[2] : 1.0f - frac[2];
+        const float d = dot * scale;
+        acc[0] += (i ? d : -d) * wy * wz;
+        acc[1] += (j ? d : -d) * wx * wz;
+        acc[2] += (k ? d : -d) * wx * wy;
+      }
+    }
+    for (int a = 0; a < 3; ++a) gx[3 * p + a] = (xp[a] >= 0.0f && xp[a] <= 1.0f) ? acc[a] : 0.0f;
+  }
+}
+
 // points [P, 3], table [E, F] -> [P, L * F] (level-major features of each point)
 torch::Tensor forward(torch::Tensor points, torch::Tensor table, torch::Tensor scales, torch::Tensor offsets,
                       torch::Tensor sizes, torch::Tensor strides, int64_t dense_levels, int64_t hash_mask) {
@@ -188,6 +227,30 @@ torch::Tensor backward(torch::Tensor grad_out, torch::Tensor points, int64_t row
   return grad;
 }
 
+// grad_out [P, L * F] -> gradient at the points [P, 3] (where cameras are refined)
+torch::Tensor point_backward(torch::Tensor grad_out, torch::Tensor points, torch::Tensor table, torch::Tensor scales,
+                             torch::Tensor offsets, torch::Tensor sizes, torch::Tensor strides, int64_t dense_levels,
+                             int64_t hash_mask) {
+  check(points, table);
+  grad_out = grad_out.contiguous().to(torch::kFloat32);
+  const Grid g = make_grid(scales, offsets, sizes, strides, dense_levels, hash_mask);
+  const int64_t n = points.size(0), f = table.size(1);
+  auto grad = torch::empty({n, 3}, points.options());
+  const float* x = points.data_ptr<float>();
+  const float* t = table.data_ptr<float>();
+  const float* go = grad_out.data_ptr<float>();
+  float* gx = grad.data_ptr<float>();
+  at::parallel_for(0, n, 2048, [&](int64_t begin, int64_t end) {
+    switch (f) {
+      case 2: point_grad_chunk<2>(g, x, t, go, gx, f, begin, end); break;
+      case 4: point_grad_chunk<4>(g, x, t, go, gx, f, begin, end); break;
+      case 8: point_grad_chunk<8>(g, x, t, go, gx, f, begin, end); break;
+      default: point_grad_chunk<0>(g, x, t, go, gx, f, begin, end);
+    }
+  });
+  return grad;
+}
+
 // Distinct threads that at::parallel_for runs `n` one-item chunks on: 1 where the library was
 // built without OpenMP, whatever torch's thread count (the build's flags are what this checks).
 int64_t loop_threads(int64_t n) {
@@ -199,5 +262,6 @@ int64_t loop_threads(int64_t n) {
 PYBIND11_MODULE(TORCH_EXTENSION_NAME, m) {
   m.def("forward", &forward, "hash grid forward (CPU)");
   m.def("backward", &backward, "hash grid backward to the table (CPU)");
+  m.def("point_backward", &point_backward, "hash grid backward to the points (CPU)");
   m.def("loop_threads", &loop_threads, "threads of a parallel loop of n items");
 }
