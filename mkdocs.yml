@@ -10,6 +10,7 @@ nav:
   - Getting started: index.md
   - Built-in scenes and teachers: scenes-and-teachers.md
   - Your own data: your-data.md
+  - Real sensors and cameras: sensors.md
   - Training: training.md
   - Ablations, clusters, the scene suite: ablations.md
   - Evaluation and metric protocols: evaluation.md

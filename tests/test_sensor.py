@@ -3,6 +3,8 @@ each hands over and that the ground truth stays exact."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from conftest import SMALL_SCENE, compose_config
@@ -128,3 +130,26 @@ def test_a_room_seen_by_a_scannet_like_sensor_keeps_its_exact_labels_and_truth(t
     assert 0.01 < holes.mean() < 0.4
     # the same room and sensor again: up to date, the same files
     assert generate(noisy_cfg) == folder
+
+
+@pytest.mark.parametrize("teacher", ["rgbd", "image_sam", "described_lseg"])
+def test_the_teachers_compute_from_a_holed_and_exposed_capture(small_scene, teacher):
+    """What a structured-light sensor hands over: every teacher computes from it (the RGB-D one
+    leaves the holes out of its masks), and the stand-ins read the exposed colour."""
+    from hydra.utils import instantiate
+
+    cfg = OmegaConf.merge(sensor("structured_light").depth, {"dropout": 0.05})
+    rng = np.random.default_rng(0)
+    depth = np.stack([structured_light_depth(d, c, small_scene.intrinsics, np.eye(3), cfg, rng)
+                      for d, c in zip(small_scene.depth, small_scene.rgb, strict=True)])  # fmt: skip
+    rgb, _ = exposure_drift(small_scene.rgb, sensor("exposure_drift").exposure, rng)
+    holed = dataclasses.replace(small_scene, depth=depth, rgb=rgb)
+    group = "vl" if teacher == "described_lseg" else "instance"
+    model = instantiate(compose_config("precompute", [f"teacher/{group}={teacher}"]).teacher[group])
+    model.prepare(holed)
+    out = model(holed.frame(1))
+    assert np.isfinite(np.asarray(out, dtype=np.float64)).all()
+    if group == "instance":
+        assert len(out) > 0 and out.shape[1:] == small_scene.image_size
+        if teacher == "rgbd":
+            assert not out[:, depth[1] == 0].any()  # a hole belongs to no mask
