@@ -257,7 +257,9 @@ if __name__ == "__main__":
     run.add_argument("--rooms", nargs="+", default=[], help="only these rooms of the split (e.g. room-s0)")
     run.add_argument("--reevaluate", action="store_true", help="evaluate finished runs again (new pvlff-eval settings)")
     run.add_argument("--eval", nargs="*", default=[], help="pvlff-eval overrides (e.g. protocol=pvlff)")
-    run.add_argument("--sensor", default="exact", help="what the rooms' capture hands over (conf/sensor/, e.g. scannet_like)")
+    run.add_argument(
+        "--sensor", default="exact", help="what the rooms' capture hands over (conf/sensor/, e.g. scannet_like)"
+    )
     run.add_argument("overrides", nargs="*", help="pvlff-train overrides (after --)")
     args = parser.parse_args()
     if args.command == "draw":

@@ -10,9 +10,9 @@ import json
 import numpy as np
 import pytest
 import torch
-from conftest import SMALL_SCENE, compose_config, trained_run
 from scipy.spatial.transform import Rotation
 
+from conftest import SMALL_SCENE, compose_config, trained_run
 from pvlff.inference.camera_alignment import AlignmentSettings, align_cameras, pose_errors, rigid_fit
 from pvlff.inference.evaluation import evaluate
 from pvlff.model.camera_refinement import CameraCorrections, correction_matrices
@@ -22,10 +22,14 @@ from pvlff.model.module import PanopticFieldModule
 
 def test_the_corrections_are_rigid_and_identity_at_zero():
     assert torch.equal(correction_matrices(torch.zeros(2, 6), "so3xr3"), torch.eye(4).expand(2, 4, 4))
-    delta = torch.tensor([[0.02, -0.01, 0.03, 0.01, -0.02, 0.015], [0.0, 0.0, 0.0, 1e-5, 0.0, 0.0]], dtype=torch.float64)
+    delta = torch.tensor(
+        [[0.02, -0.01, 0.03, 0.01, -0.02, 0.015], [0.0, 0.0, 0.0, 1e-5, 0.0, 0.0]], dtype=torch.float64
+    )
     split, twist = correction_matrices(delta, "so3xr3"), correction_matrices(delta, "se3")
     for m in (split, twist):
-        np.testing.assert_allclose(m[:, :3, :3].numpy(), Rotation.from_rotvec(delta[:, 3:].numpy()).as_matrix(), atol=1e-12)
+        np.testing.assert_allclose(
+            m[:, :3, :3].numpy(), Rotation.from_rotvec(delta[:, 3:].numpy()).as_matrix(), atol=1e-12
+        )
         np.testing.assert_allclose(m[:, 3].numpy(), [[0, 0, 0, 1]] * 2)
     np.testing.assert_allclose(split[:, :3, 3].numpy(), delta[:, :3].numpy())  # SO3xR3: the translation as is
     assert not torch.allclose(twist[0, :3, 3], split[0, :3, 3])  # SE3: bent along the rotation
@@ -46,14 +50,18 @@ def test_the_hash_grid_passes_a_gradient_to_its_points(backend):
     reference = x.grad.clone()
     eps = 1e-6  # the grid is linear inside a cell: central differences agree away from cell faces
     with torch.no_grad():
-        fd = torch.stack([((grid(x + e) - grid(x - e)) * w).sum(-1) / (2 * eps) for e in torch.eye(3, dtype=x.dtype) * eps], -1)
+        fd = torch.stack(
+            [((grid(x + e) - grid(x - e)) * w).sum(-1) / (2 * eps) for e in torch.eye(3, dtype=x.dtype) * eps], -1
+        )
     assert (torch.abs(fd - reference).max(-1).values < 1e-4).float().mean() > 0.9
     if backend == "cpp":
         fast = HashGridEncoding(6, 2, 12, 4, 64, 0.5, "cpp")
         fast.table.data = grid.table.data.float()
         xf = x.detach().float().requires_grad_()
         (fast(xf) * w.float()).sum().backward()
-        np.testing.assert_allclose(xf.grad.numpy(), reference.numpy(), rtol=1e-3, atol=1e-2 * reference.abs().max().item())
+        np.testing.assert_allclose(
+            xf.grad.numpy(), reference.numpy(), rtol=1e-3, atol=1e-2 * reference.abs().max().item()
+        )
 
 
 def test_a_frames_correction_moves_its_rays_and_no_other():
@@ -77,7 +85,12 @@ def test_trained_corrections_are_saved_and_older_checkpoints_load_without_them(
         small_scene_dir,
         cache_root,
         tmp_path / "run",
-        ["trainer.max_steps=20", "model.camera_opt.mode=se3", "model.camera_opt.lr=0.01", "model.appearance.mode=affine"],
+        [
+            "trainer.max_steps=20",
+            "model.camera_opt.mode=se3",
+            "model.camera_opt.lr=0.01",
+            "model.appearance.mode=affine",
+        ],
     )
     ckpt = run / "checkpoints" / "last.ckpt"
     module = PanopticFieldModule.load_from_checkpoint(ckpt, map_location="cpu", weights_only=True)
@@ -98,7 +111,9 @@ def test_trained_corrections_are_saved_and_older_checkpoints_load_without_them(
 def test_a_held_out_camera_aligns_to_its_image_with_the_field_frozen(run, small_scene):
     """The view's image rendered by the field itself from its true pose: started 1.5 cm and 0.8
     degrees off, the alignment brings the camera most of the way back, and the field is unchanged."""
-    module = PanopticFieldModule.load_from_checkpoint(run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True)
+    module = PanopticFieldModule.load_from_checkpoint(
+        run / "checkpoints" / "last.ckpt", map_location="cpu", weights_only=True
+    )
     module.eval()
     frame = int(small_scene.split["test"][1])
     image = module.render_image(frame, small_scene.image_size, 4096, features=False)["rgb"]
@@ -135,16 +150,27 @@ def test_a_refined_capture_is_scored_from_aligned_cameras_against_its_sensors_tr
     from pvlff.generation import generate
     from pvlff.teachers.precompute import precompute
 
-    scene_dir = generate(compose_config("generate", [*SMALL_SCENE, f"paths.output_root={tmp_path}", "sensor=scannet_like"]))
+    scene_dir = generate(
+        compose_config("generate", [*SMALL_SCENE, f"paths.output_root={tmp_path}", "sensor=scannet_like"])
+    )
     cache = tmp_path / "cache"
     precompute(compose_config("precompute", [f"data.reader.path={scene_dir}", f"cache_root={cache}", "progress=false"]))
     extra = ["trainer.max_steps=30", "model.camera_opt.mode=so3xr3", "model.appearance.mode=affine"]
     run = trained_run(scene_dir, cache, tmp_path / "run", extra)
     out = tmp_path / "eval"
-    metrics = evaluate(compose_config("eval", [f"run_dir={run}", f"output_dir={out}", "align_cameras.steps=5", "panels=false"]))
+    metrics = evaluate(
+        compose_config("eval", [f"run_dir={run}", f"output_dir={out}", "align_cameras.steps=5", "panels=false"])
+    )
     cams = metrics["cameras"]
     assert cams["scored_poses"] == "aligned" and cams["refined_training_cameras"] == "so3xr3"
-    for key in ("handed_train_cm", "handed_test_deg", "refined_train_cm", "refined_test_deg", "mse_before", "mse_after"):
+    for key in (
+        "handed_train_cm",
+        "handed_test_deg",
+        "refined_train_cm",
+        "refined_test_deg",
+        "mse_before",
+        "mse_after",
+    ):
         assert np.isfinite(cams[key]), key
     assert 0.3 < cams["handed_train_cm"] < 5 and 0.2 < cams["handed_train_deg"] < 3  # the sensor's 2 cm and 1 degree
     record = json.loads((out / "cameras.json").read_text())

@@ -7,10 +7,10 @@ import dataclasses
 
 import numpy as np
 import pytest
-from conftest import SMALL_SCENE, compose_config
 from omegaconf import OmegaConf
 from scipy.spatial.transform import Rotation
 
+from conftest import SMALL_SCENE, compose_config
 from data_modules.camera import intrinsics_from_fov
 from data_modules.classes import ClassSet
 from data_modules.procedural.generator import generate_scene
@@ -94,7 +94,9 @@ def test_poses_jitter_and_drift_by_the_configured_sizes_and_the_walk_is_smooth()
     step = np.linalg.norm(np.diff(handed[:, :3, 3], axis=0), axis=-1) * 100
     assert np.sqrt((step**2).mean()) < 1.6 * cfg.jitter_cm
     np.testing.assert_allclose(handed[:, 3], truth[:, 3])  # still rigid transforms
-    np.testing.assert_allclose(np.einsum("nji,njk->nik", handed[:, :3, :3], handed[:, :3, :3]), truth[:, :3, :3], atol=1e-9)
+    np.testing.assert_allclose(
+        np.einsum("nji,njk->nik", handed[:, :3, :3], handed[:, :3, :3]), truth[:, :3, :3], atol=1e-9
+    )
 
 
 def test_auto_exposure_brightens_dark_frames_and_white_balance_drifts():

@@ -46,7 +46,8 @@ def generate_scene(cfg, classes: ClassSet, seed: int, progress: bool, sensor) ->
     rng = sensor_rng(seed)
     rgb, depth, handed = stacked["rgb"], stacked["depth"], poses
     if sensor.depth is not None:
-        depth = np.stack([structured_light_depth(d, c, K, PINHOLE, sensor.depth, rng) for d, c in zip(depth, rgb)])
+        measure = lambda d, c: structured_light_depth(d, c, K, PINHOLE, sensor.depth, rng)  # noqa: E731
+        depth = np.stack([measure(d, c) for d, c in zip(depth, rgb, strict=True)])
     if sensor.exposure is not None:
         rgb, _ = exposure_drift(rgb, sensor.exposure, rng)
     if sensor.pose is not None:

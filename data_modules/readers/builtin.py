@@ -46,7 +46,9 @@ def write_scene(scene: Scene, directory: Path, settings: dict) -> None:
     """Write `scene` to `directory` atomically (replacing what was there)."""
     with atomic_directory(directory) as tmp:
         labels = ("semantic", "instance") if scene.semantic is not None else ()
-        truth = tuple(f"truth/{k}" for k, v in (("pose", scene.true_poses), ("depth", scene.true_depth)) if v is not None)
+        truth = tuple(
+            f"truth/{k}" for k, v in (("pose", scene.true_poses), ("depth", scene.true_depth)) if v is not None
+        )
         for sub in ("rgb", "depth", "pose") + labels + (("part",) if scene.part is not None else ()) + truth:
             (tmp / sub).mkdir(parents=True)
         for i, fid in enumerate(scene.frame_ids):

@@ -44,7 +44,9 @@ class AlignmentSettings:
         return self.enabled
 
 
-def align_cameras(module: PanopticFieldModule, scene: Scene, frames: np.ndarray, s: AlignmentSettings, seed: int) -> dict:
+def align_cameras(
+    module: PanopticFieldModule, scene: Scene, frames: np.ndarray, s: AlignmentSettings, seed: int
+) -> dict:
     """Refine the pose (and, where the run trained per-frame colour, the colour) of each of
     `frames` to its image with the field frozen; the corrections are written into the module (its
     renders use them from then on). Returns the photometric error (MSE) before and after, per frame."""
@@ -89,7 +91,12 @@ def align_cameras(module: PanopticFieldModule, scene: Scene, frames: np.ndarray,
         for p, flag in zip(module.parameters(), flags, strict=True):
             p.requires_grad_(flag)
         module.train(was_training)
-    log.info("aligned %d held-out cameras: photometric MSE %.5f -> %.5f (median)", len(frames), np.median(before), np.median(after))
+    log.info(
+        "aligned %d held-out cameras: photometric MSE %.5f -> %.5f (median)",
+        len(frames),
+        np.median(before),
+        np.median(after),
+    )
     return {"mse_before": before, "mse_after": after}
 
 
@@ -127,7 +134,10 @@ def camera_report(module: PanopticFieldModule, scene: Scene, scored: np.ndarray,
     how far the poses handed over and the refined ones are from them (medians, in the training
     cameras' gauge: the rigid fit of their refined centres to the true ones)."""
     refined = module.corrected_poses().double().cpu().numpy()
-    report = {"scored_poses": "aligned" if aligned else "as handed over", "refined_training_cameras": module.camera.mode}
+    report = {
+        "scored_poses": "aligned" if aligned else "as handed over",
+        "refined_training_cameras": module.camera.mode,
+    }
     if scene.true_poses is None:
         return report
     train = scene.split["train"]

@@ -21,8 +21,8 @@ from data_modules.label_colors import instance_colors
 from data_modules.ply import write_ply
 from data_modules.point_fusion import fuse_labelled_frames
 from data_modules.scene import Scene
-from pvlff.inference.clustering import InstanceClusters, clusters_file
 from pvlff.inference.camera_alignment import align_if_due
+from pvlff.inference.clustering import InstanceClusters, clusters_file
 from pvlff.inference.evaluation import clusters_of, render_views
 from pvlff.inference.prompts import prompt_set
 from pvlff.inference.relevancy import (

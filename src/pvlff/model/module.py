@@ -97,7 +97,9 @@ class PanopticFieldModule(LightningModule):
         losses = {"semantic_depth_power": 0.0, **model["losses"]}
         self.loss_cfg = from_mapping(LossSettings, losses, "model.losses")
         self.slow_cfg = from_mapping(SlowCenterSettings, model["slow_center"], "model.slow_center")
-        self.camera_cfg = from_mapping(CameraOptSettings, model.get("camera_opt", UNCORRECTED["camera_opt"]), "model.camera_opt")
+        self.camera_cfg = from_mapping(
+            CameraOptSettings, model.get("camera_opt", UNCORRECTED["camera_opt"]), "model.camera_opt"
+        )
         self.appearance_cfg = from_mapping(
             AppearanceSettings, model.get("appearance", UNCORRECTED["appearance"]), "model.appearance"
         )
@@ -208,7 +210,9 @@ class PanopticFieldModule(LightningModule):
     def rays_of(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:
         """Origins and directions [R, 3] of a batch's rays, through its frames' corrected cameras."""
         frames = batch["frame"]
-        return camera_rays(self.intrinsics, self.ray_transform, self.camera.apply(self.poses[frames], frames), batch["uv"])
+        return camera_rays(
+            self.intrinsics, self.ray_transform, self.camera.apply(self.poses[frames], frames), batch["uv"]
+        )
 
     def corrected_poses(self) -> torch.Tensor:
         """[num_frames, 4, 4] every frame's camera-to-world pose with its correction."""
