@@ -10,7 +10,9 @@ seed: 0  # of the pixels the instance clusters are fitted on
 # rendered (src/pvlff/inference/camera_alignment.py): their poses are as far off as the training ones
 align_cameras:
   enabled: auto  # auto: where the run refined its training cameras (model.camera_opt); true; false
-  steps: 100  # per view
-  rays: 1024  # per step
-  lr: 2.0e-3
+  # 50 steps of 512 rays bring room-s0's exact field's cameras from 2 cm and 1 degree to 0.27 cm and
+  # 0.08 degrees (median of 6 views; 100 of 1024: 0.27 cm, 0.06 degrees, at 5x the time)
+  steps: 50  # per view
+  rays: 512  # per step
+  lr: 3.0e-3
   final_lr_share: 0.1  # the rate decays to this share of lr over the steps

@@ -81,7 +81,7 @@ def align_cameras(
                 loss.backward()
                 optimiser.step()
                 schedule.step()
-                losses.append(float(loss))
+                losses.append(float(loss.detach()))
             with torch.no_grad():
                 module.camera.delta[f] = delta
                 module.appearance.log_gain[f], module.appearance.offset[f] = gain[:3], gain[3:]
