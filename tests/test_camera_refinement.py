@@ -13,11 +13,12 @@ import torch
 from scipy.spatial.transform import Rotation
 
 from conftest import SMALL_SCENE, compose_config, trained_run
-from pvlff.inference.camera_alignment import AlignmentSettings, align_cameras, pose_errors, rigid_fit
+from pvlff.inference.camera_alignment import pose_errors, rigid_fit
 from pvlff.inference.evaluation import evaluate
 from pvlff.model.camera_refinement import CameraCorrections, correction_matrices
 from pvlff.model.encoding import HashGridEncoding, _compiled_kernels_available
 from pvlff.model.module import PanopticFieldModule
+from pvlff.model.view_alignment import AlignmentSettings, align_cameras
 
 
 def test_the_corrections_are_rigid_and_identity_at_zero():
@@ -125,7 +126,7 @@ def test_a_held_out_camera_aligns_to_its_image_with_the_field_frozen(run, small_
         module.camera.delta[frame] = torch.tensor([0.012, -0.009, 0.0, 0.008, -0.01, 0.006])
     before = pose_errors(module.corrected_poses().double().numpy()[[frame]], truth[None], np.eye(4))
     weights = {k: v.clone() for k, v in module.field.state_dict().items()}
-    align_cameras(module, scene, np.array([frame]), AlignmentSettings("auto", 150, 1024, 2e-3, 0.1), 0)
+    align_cameras(module, scene, np.array([frame]), AlignmentSettings("auto", 150, 1024, 2e-3, 0.1), 0, False)
     after = pose_errors(module.corrected_poses().double().numpy()[[frame]], truth[None], np.eye(4))
     assert after["cm"][0] < 0.5 * before["cm"][0] and after["deg"][0] < 0.5 * before["deg"][0]
     assert all(torch.equal(v, module.field.state_dict()[k]) for k, v in weights.items())
@@ -179,3 +180,15 @@ def test_a_refined_capture_is_scored_from_aligned_cameras_against_its_sensors_tr
     assert record[test_id]["used"] != record[test_id]["handed"]  # aligned before it was scored
     exported = np.loadtxt(out / "poses" / f"{test_id}.txt")
     np.testing.assert_allclose(exported, record[test_id]["used"], atol=1e-9)
+
+
+def test_training_aligns_its_cameras_between_the_joint_steps(small_scene_dir, small_scene, cache_root, tmp_path):
+    joint = ["trainer.max_steps=12", "model.camera_opt.mode=so3xr3", "model.camera_opt.lr=1e-9"]
+    runs = {}
+    for name, extra in (("joint", joint), ("aligned", [*joint, "callbacks.camera_alignment.every_n_steps=10"])):
+        ckpt = trained_run(small_scene_dir, cache_root, tmp_path / name, extra) / "checkpoints" / "last.ckpt"
+        runs[name] = PanopticFieldModule.load_from_checkpoint(ckpt, map_location="cpu", weights_only=True).camera.delta
+    train = small_scene.split["train"]
+    assert runs["joint"].abs().max() < 1e-6  # the joint steps at a rate of 1e-9 barely move a camera
+    assert (runs["aligned"][train].abs().sum(-1) > 1e-4).all()  # every training camera was aligned
+    assert (runs["aligned"][small_scene.split["test"]] == 0).all()

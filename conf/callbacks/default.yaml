@@ -16,6 +16,13 @@ panel:  # a held-out view rendered as a panel (PNG, loggers) and its PSNR as val
   chunk: ${chunk}
 throughput:  # train/step_ms (median of each logging interval) and train/peak_memory_mb
   _target_: pvlff.training.callbacks.Throughput
+camera_alignment:  # a run that refines its cameras (model.camera_opt): every every_n_steps steps, each training camera aligned to its own image with the field frozen (src/pvlff/training/callbacks.py)
+  _target_: pvlff.training.callbacks.CameraAlignment
+  every_n_steps: null  # null: never, the joint steps alone
+  steps: 10  # per camera and alignment
+  rays: 512
+  lr: 3.0e-3
+  final_lr_share: 0.3
 preemption:  # on these signals (a cluster's preemption or time-limit notice): finish the step, save last.ckpt, exit non-zero; under submitit its own signal too (save, then submitit requeues)
   _target_: pvlff.training.preemption.Preemption
   signals: [SIGTERM, SIGUSR1]

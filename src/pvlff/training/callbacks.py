@@ -15,6 +15,7 @@ from PIL import Image
 
 from data_modules.scene import Scene
 from pvlff.model.losses import psnr
+from pvlff.model.view_alignment import AlignmentSettings, align_cameras
 from pvlff.viz.features import pca_basis, pca_rgb
 from pvlff.viz.figure import Picture, figure_pixels, picture_grid
 
@@ -145,3 +146,21 @@ class Throughput(Callback):
             module.log("train/peak_memory_mb", peak_mb)
         if trainer.global_step % trainer.log_every_n_steps == 0:
             self.periods = []
+
+
+class CameraAlignment(Callback):
+    """Every `every_n_steps` steps of a run that refines its cameras (model.camera_opt), each
+    training camera aligned to its own image with the field frozen (pvlff.model.view_alignment),
+    from its current correction: between the joint steps, as a tracker alternates tracking and
+    mapping. A joint step moves a frame's pose by one noisy gradient of its few rays whenever the
+    frame is drawn; an alignment takes many rays of one frame at once. None: never."""
+
+    def __init__(self, every_n_steps: int | None, steps: int, rays: int, lr: float, final_lr_share: float):
+        self.every_n_steps = every_n_steps
+        self.settings = AlignmentSettings(True, steps, rays, lr, final_lr_share)
+
+    def on_train_batch_end(self, trainer, module, outputs, batch, batch_idx) -> None:
+        if self.every_n_steps is None or module.camera.mode == "off" or trainer.global_step % self.every_n_steps:
+            return
+        sampler = trainer.datamodule.sampler
+        align_cameras(module, sampler.scene, sampler.frames, self.settings, trainer.global_step, False)
