@@ -14,3 +14,7 @@ convex_tolerance: 0.05  # how far below zero LCCP's convexity may fall and still
 min_area: 20  # pixels; smaller masks are dropped
 max_iou: 0.8  # a mask this similar to a kept one is dropped
 stages: [superpixels, parts, objects]  # which merging stages give masks (each scale's superpixels, smooth surfaces, objects)
+# a depth map's holes (a structured-light sensor's missing returns and shadows): fill (the geometry
+# reads the nearest measure there; the masks leave the holes out) or keep (every border and region
+# they touch is cut); the same on exact depth, which has none
+holes: fill

@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from skimage.segmentation import felzenszwalb
 
-from data_modules.camera import backproject, surface_normals
+from data_modules.camera import backproject, fill_holes, surface_normals
 from data_modules.scene import Frame, Scene
 from pvlff.teachers.base import InstanceTeacher, filter_masks
 from pvlff.teachers.multiscale_segments import depth_regions as depth_edge_regions
@@ -91,6 +91,7 @@ class RgbdSegmenter(InstanceTeacher):
         min_area: int,
         max_iou: float,
         stages: list[str],
+        holes: str,
     ):
         unknown = sorted(set(stages) - set(STAGES))
         if unknown or not stages:
@@ -98,6 +99,9 @@ class RgbdSegmenter(InstanceTeacher):
         self.stages = set(stages)
         self.name, self.scales, self.sigma, self.min_size = name, sorted(scales, reverse=True), sigma, min_size
         self.depth_step, self.depth_regions = depth_step, depth_regions
+        if holes not in ("fill", "keep"):
+            raise ValueError(f"teacher.instance.holes must be fill or keep, got {holes!r}")
+        self.holes = holes
         self.part_angle, self.object_angle = part_angle, object_angle
         self.convex_tolerance, self.min_area, self.max_iou = convex_tolerance, min_area, max_iou
         self._scene: Scene | None = None
@@ -114,12 +118,16 @@ class RgbdSegmenter(InstanceTeacher):
             raise RuntimeError("RgbdSegmenter.prepare(scene) must be called before the first frame")
         scene = self._scene
         valid = frame.depth > 0
-        points = backproject(frame.depth, scene.intrinsics, scene.ray_transform, scene.poses[frame.index])
-        normals = surface_normals(points, valid, scene.poses[frame.index][:3, 3])
-        masks = [] if self.depth_regions is None else depth_region_masks(frame.depth, self.depth_regions)
+        # a sensor's holes (missing returns, shadows) would cut every border and region they touch:
+        # with `holes: fill` the geometry reads the nearest measure there, and the masks leave them out
+        depth = fill_holes(frame.depth) if self.holes == "fill" else frame.depth
+        measured = depth > 0
+        points = backproject(depth, scene.intrinsics, scene.ray_transform, scene.poses[frame.index])
+        normals = surface_normals(points, measured, scene.poses[frame.index][:3, 3])
+        masks = [] if self.depth_regions is None else depth_region_masks(depth, self.depth_regions)
         for scale in self.scales:  # coarse first, so that near-duplicates keep the larger-scale version
             regions = felzenszwalb(frame.rgb, scale=scale, sigma=self.sigma, min_size=self.min_size)
-            masks.extend(self._merged(regions, points, normals, frame.depth))
+            masks.extend(self._merged(regions, points, normals, depth))
         masks = [m & valid for m in masks]
         return filter_masks(np.stack(masks), self.min_area, self.max_iou)
 
