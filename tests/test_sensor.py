@@ -4,6 +4,7 @@ each hands over and that the ground truth stays exact."""
 from __future__ import annotations
 
 import dataclasses
+import json
 
 import numpy as np
 import pytest
@@ -155,3 +156,22 @@ def test_the_teachers_compute_from_a_holed_and_exposed_capture(small_scene, teac
         assert len(out) > 0 and out.shape[1:] == small_scene.image_size
         if teacher == "rgbd":
             assert not out[:, depth[1] == 0].any()  # a hole belongs to no mask
+
+
+def test_the_sensor_table_reads_runs_and_their_aligned_evaluations(benchmark_module, monkeypatch, tmp_path, capsys):
+    costs = benchmark_module("sensor_costs")
+    out = tmp_path / "result.json"
+    for run, evaluation, psnr, cams in (("a/room", "eval", 28.0, {}), ("b/room-x", "eval_aligned", 25.0,
+                                        {"refined_train_cm": 0.7, "refined_train_deg": 0.5,
+                                         "handed_train_cm": 1.1, "handed_train_deg": 1.0})):  # fmt: skip
+        folder = tmp_path / "suite" / run / "seed0" / evaluation
+        folder.mkdir(parents=True)
+        metrics = {"reconstruction": {"psnr": psnr, "depth_l1": 0.02}, "points": {"pq_scene": 50.0}, "cameras": cams}
+        folder.joinpath("metrics.json").write_text(json.dumps({**metrics, **dict.fromkeys(costs.KEYS, 60.0)}))
+    write = costs.write_result  # into tmp_path, not benchmarks/results
+    monkeypatch.setattr(costs, "write_result", lambda name, figures: write(name, figures, out))
+    figures = costs.main(tmp_path, ["exact:a/room", "noisy, aligned:b/room-x:eval_aligned"], "t")
+    table = capsys.readouterr().out
+    assert "| exact | 28.00 | 2.0 | 60.0" in table and "| 0.70 cm, 0.50 deg (1.10 cm, 1.00 deg) |" in table
+    assert json.loads(out.read_text())["rows"]["noisy, aligned"]["evaluation"] == "eval_aligned"
+    assert figures["rows"]["exact"]["cameras"] == {}
