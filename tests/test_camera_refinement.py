@@ -109,6 +109,7 @@ def test_trained_corrections_are_saved_and_older_checkpoints_load_without_them(
     assert older.camera.mode == "off" and (older.camera.delta == 0).all()
 
 
+@pytest.mark.slow
 def test_a_held_out_camera_aligns_to_its_image_with_the_field_frozen(run, small_scene):
     """The view's image rendered by the field itself from its true pose: started 1.5 cm and 0.8
     degrees off, the alignment brings the camera most of the way back, and the field is unchanged."""
@@ -147,6 +148,7 @@ def test_trajectories_are_compared_in_the_truths_gauge():
     assert err["cm"].max() < 1e-6 and err["deg"].max() < 1e-5
 
 
+@pytest.mark.slow
 def test_a_refined_capture_is_scored_from_aligned_cameras_against_its_sensors_truth(tmp_path):
     from pvlff.generation import generate
     from pvlff.teachers.precompute import precompute
@@ -182,6 +184,7 @@ def test_a_refined_capture_is_scored_from_aligned_cameras_against_its_sensors_tr
     np.testing.assert_allclose(exported, record[test_id]["used"], atol=1e-9)
 
 
+@pytest.mark.slow
 def test_training_aligns_its_cameras_between_the_joint_steps(small_scene_dir, small_scene, cache_root, tmp_path):
     joint = ["trainer.max_steps=12", "model.camera_opt.mode=so3xr3", "model.camera_opt.lr=1e-9"]
     runs = {}
