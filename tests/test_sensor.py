@@ -108,7 +108,9 @@ def test_auto_exposure_brightens_dark_frames_and_white_balance_drifts():
     before = frames.reshape(len(frames), -1).mean(1)
     assert np.std(means) < np.std(before)  # auto exposure pulls the frames towards one brightness
     ratio = gains[:, 0] / gains[:, 2]
-    assert ratio.std() > 0.02 and np.allclose(gains[:, 1] / gains[:, 1], 1)
+    assert ratio.std() > 0.02
+    tinted = exposed[:, 0, 0].astype(int)  # grey frames come out tinted: red and blue part from green
+    assert (np.abs(tinted[:, 0] - tinted[:, 2]) >= 2).mean() > 0.3
     assert exposed.dtype == np.uint8
 
 
@@ -131,8 +133,9 @@ def test_a_room_seen_by_a_scannet_like_sensor_keeps_its_exact_labels_and_truth(t
     assert not np.allclose(noisy.poses, exact.poses) and not np.array_equal(noisy.rgb, exact.rgb)
     holes = (noisy.depth == 0) & (exact.depth > 0)
     assert 0.01 < holes.mean() < 0.4
-    # the same room and sensor again: up to date, the same files
-    assert generate(noisy_cfg) == folder
+    # the same room and sensor again: up to date, not written again
+    written = (folder / "scene.json").stat().st_mtime_ns
+    assert generate(noisy_cfg) == folder and (folder / "scene.json").stat().st_mtime_ns == written
 
 
 @pytest.mark.parametrize("teacher", ["rgbd", "image_sam", "described_lseg"])

@@ -81,8 +81,9 @@ slow_center:
 camera_opt:
   mode: off  # off, so3xr3 or se3: each frame's pose becomes c2w @ exp(delta), delta in its camera's frame
   # chosen on room-s0 seen by sensor=scannet_like (benchmarks/RESULTS.md, "Sensors as they are"):
-  # 1e-3 moved no camera closer in 800 steps (a frame drawn every ~15 steps takes one noisy step of
-  # Adam's size each time); 2e-4 brought them from 1.06 cm and 1.05 degrees to 0.95 and 0.70
+  # 1e-3 moved no camera closer in 800 steps (likely, not measured: a frame drawn every ~15 steps
+  # takes one noisy step of Adam's size each time); 2e-4 with the prior at 1e-4 brought them from
+  # 1.06 cm and 1.05 degrees to 0.95 and 0.70
   lr: 2.0e-4
   # a Gaussian prior on each correction, (|t| / prior_cm)^2 + (|w| / prior_deg)^2; weight 0 (none)
   # brought the cameras to 0.67 cm and 0.51 degrees against 1e-4's 0.95 and 0.70

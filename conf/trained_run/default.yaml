@@ -10,8 +10,9 @@ seed: 0  # of the pixels the instance clusters are fitted on
 # rendered (src/pvlff/inference/camera_alignment.py): their poses are as far off as the training ones
 align_cameras:
   enabled: auto  # auto: where the run refined its training cameras (model.camera_opt); true; false
-  # 50 steps of 512 rays bring room-s0's exact field's cameras from 2 cm and 1 degree to 0.27 cm and
-  # 0.08 degrees (median of 6 views; 100 of 1024: 0.27 cm, 0.06 degrees, at 5x the time)
+  # 50 steps of 512 rays bring room-s0's exact field's cameras from 2.0 cm and 0.70 degrees to 0.27 cm
+  # and 0.08 degrees (medians of 6 views; 100 steps of 1024: 0.27 cm, 0.06 degrees, at about 4x the time
+  # a step, both measured beside other jobs)
   steps: 50  # per view
   rays: 512  # per step
   lr: 3.0e-3

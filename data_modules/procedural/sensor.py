@@ -75,7 +75,7 @@ def structured_light_depth(
 
     holes = ~valid | (z < cfg.range_m[0]) | (z > cfg.range_m[1]) | (theta > np.radians(cfg.max_incidence_deg))
     focal = K[0, 0]  # the shadow's width in this image's pixels is its disparity difference there
-    holes |= projector_shadow(np.where(valid, depth, 0.0), focal, q.baseline_m, cfg.shadow_tolerance_px)
+    holes |= projector_shadow(depth, focal, q.baseline_m, cfg.shadow_tolerance_px)  # of the exact surfaces
     linear = (rgb.astype(np.float64) / 255.0) ** cfg.gamma
     luminance = linear @ np.array([0.2126, 0.7152, 0.0722])
     holes |= (luminance < cfg.dark.luminance) & (rng.random((h, w)) < cfg.dark.dropout)

@@ -32,9 +32,8 @@ def make_scene(cfg: DictConfig) -> Path:
     classes = ClassSet.from_config(cfg.classes)
     target = Path(cfg.scene_dir)
     settings = {"seed": int(cfg.seed), "scene": OmegaConf.to_container(cfg.scene, resolve=True)}
-    if any(
-        cfg.sensor[k] is not None for k in ("depth", "pose", "exposure")
-    ):  # the exact sensor's rooms keep their settings
+    # a room seen by the exact sensor keeps the settings it was generated with before sensors existed
+    if any(cfg.sensor[k] is not None for k in ("depth", "pose", "exposure")):
         settings["sensor"] = OmegaConf.to_container(cfg.sensor, resolve=True)
     if (target / MANIFEST).is_file():
         same = read_manifest(target).get("settings") == settings

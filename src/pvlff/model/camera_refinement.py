@@ -65,7 +65,13 @@ class CameraCorrections(nn.Module):
 
     def apply(self, poses: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """The corrected camera-to-world poses [R, 4, 4] of poses [R, 4, 4] of frames [R]."""
-        return poses @ correction_matrices(self.delta[frames], "se3" if self.mode == "se3" else "so3xr3")
+        return self.corrected(poses, self.delta[frames])
+
+    def corrected(self, poses: torch.Tensor, delta: torch.Tensor) -> torch.Tensor:
+        """Poses [R, 4, 4] with corrections delta [R, 6] applied as this module applies its own
+        (SE3 where its mode is se3, else SO3xR3: an aligned held-out frame of a run without
+        refinement too)."""
+        return poses @ correction_matrices(delta, "se3" if self.mode == "se3" else "so3xr3")
 
     def prior(self, frames: torch.Tensor, metres: float, radians: float) -> torch.Tensor:
         """The corrections' Gaussian prior over the distinct frames [R] of a batch: mean of
@@ -87,4 +93,9 @@ class FrameColour(nn.Module):
 
     def apply(self, rgb: torch.Tensor, frames: torch.Tensor) -> torch.Tensor:
         """rgb [R, 3] of rays of frames [R] as those frames' camera took them."""
-        return rgb * self.log_gain[frames].exp() + self.offset[frames]
+        return self.coloured(rgb, self.log_gain[frames], self.offset[frames])
+
+    @staticmethod
+    def coloured(rgb: torch.Tensor, log_gain: torch.Tensor, offset: torch.Tensor) -> torch.Tensor:
+        """rgb [R, 3] with a gain and offset ([R, 3] or [3]) applied."""
+        return rgb * log_gain.exp() + offset

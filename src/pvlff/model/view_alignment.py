@@ -14,7 +14,7 @@ import torch.nn.functional as F
 from tqdm import tqdm
 
 from data_modules.scene import Scene
-from pvlff.model.camera_refinement import correction_matrices
+from pvlff.model.camera_refinement import FrameColour
 from pvlff.model.module import PanopticFieldModule
 from pvlff.model.rendering import camera_rays
 
@@ -24,8 +24,8 @@ log = logging.getLogger(__name__)
 @dataclass(frozen=True)
 class AlignmentSettings:
     enabled: bool | str  # auto: where the run refined its training cameras (model.camera_opt); true; false
-    steps: int  # per held-out view
-    rays: int  # per step, drawn at random from the view
+    steps: int  # per camera
+    rays: int  # per step, drawn at random from the camera's image
     lr: float  # Adam's, decayed to final_lr_share of it over the steps
     final_lr_share: float
 
@@ -44,7 +44,6 @@ def align_cameras(
     `frames` to its image with the field frozen, from its current correction; the corrections are
     written into the module (its renders use them from then on). Returns the photometric error
     (MSE) before and after, per frame."""
-    mode = "se3" if module.camera.mode == "se3" else "so3xr3"  # how the module applies corrections
     colour = module.appearance.mode != "off"
     h, w = scene.image_size
     flags = [p.requires_grad for p in module.parameters()]
@@ -67,9 +66,9 @@ def align_cameras(
             for _ in range(s.steps):
                 pix = torch.randint(0, h * w, (s.rays,), generator=generator)
                 uv = torch.stack([pix % w + 0.5, pix // w + 0.5], -1).float()
-                pose = module.poses[f] @ correction_matrices(delta[None], mode)[0]
+                pose = module.camera.corrected(module.poses[f][None], delta[None])[0]
                 origins, dirs = camera_rays(module.intrinsics, module.ray_transform, pose.expand(s.rays, 4, 4), uv)
-                rgb = module.render_rays(origins, dirs, features=False)["rgb"] * gain[:3].exp() + gain[3:]
+                rgb = FrameColour.coloured(module.render_rays(origins, dirs, features=False)["rgb"], gain[:3], gain[3:])
                 loss = F.mse_loss(rgb, target[pix])
                 optimiser.zero_grad()
                 loss.backward()
@@ -86,7 +85,7 @@ def align_cameras(
             p.requires_grad_(flag)
         module.train(was_training)
     log.info(
-        "aligned %d held-out cameras: photometric MSE %.5f -> %.5f (median)",
+        "aligned %d cameras: photometric MSE %.5f -> %.5f (median)",
         len(frames),
         np.median(before),
         np.median(after),

@@ -27,8 +27,9 @@ struct Grid {
   uint32_t hash_mask;
 };
 
-// Rows [8] and weights [8] of point p at level l, corner order i + 2j + 4k (x fastest).
-inline void corners(const Grid& g, const float* x, int64_t l, int64_t rows[8], float w[8]) {
+// Rows [8] and weights [8] of point p at level l, corner order i + 2j + 4k (x fastest); the
+// point's fractions in its cell [3] too where `frac_out` is given (the points' gradient reads them).
+inline void corners(const Grid& g, const float* x, int64_t l, int64_t rows[8], float w[8], float* frac_out = nullptr) {
   const float scale = g.scales[l];
   int32_t cell[3];
   float frac[3];
@@ -66,6 +67,8 @@ inline void corners(const Grid& g, const float* x, int64_t l, int64_t rows[8], f
     const float wz = k ? frac[2] : 1.0f - frac[2];
     w[c] = (wx * wy) * wz;
   }
+  if (frac_out != nullptr)
+    for (int a = 0; a < 3; ++a) frac_out[a] = frac[a];
 }
 
 Grid make_grid(const torch::Tensor& scales, const torch::Tensor& offsets, const torch::Tensor& sizes,
@@ -156,13 +159,9 @@ void point_grad_chunk(const Grid& g, const float* x, const float* t, const float
     const float* xp = x + 3 * p;
     float acc[3] = {0.0f, 0.0f, 0.0f};
     for (int64_t l = 0; l < g.levels; ++l) {
-      corners(g, xp, l, rows, w);
-      const float scale = g.scales[l];
       float frac[3];
-      for (int a = 0; a < 3; ++a) {
-        const float v = std::fmin(std::fmax(xp[a], 0.0f), 1.0f) * scale + 0.5f;
-        frac[a] = v - std::floor(v);
-      }
+      corners(g, xp, l, rows, w, frac);
+      const float scale = g.scales[l];
       const float* gp = go + (p * g.levels + l) * nf;
       for (int c = 0; c < 8; ++c) {
         const float* src = t + rows[c] * nf;
